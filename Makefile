@@ -1,0 +1,31 @@
+# `make test` and `make demo` each set up .venv from nothing (idempotent: the stamp is
+# rebuilt only when pyproject.toml changes).
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: test demo bench clean
+
+$(STAMP): pyproject.toml
+	@# The RealSense wheel needs Debian's libusb-1.0-0 to import.
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing libusb-1.0-0 (needed by pyrealsense2)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 >/dev/null; \
+	  else \
+	    echo "warning: libusb-1.0-0 is missing and I am not root: 'sudo apt-get install libusb-1.0-0' for pyrealsense2"; \
+	  fi; \
+	fi
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --disable-pip-version-check -e '.[dev]'
+	@touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+demo: $(STAMP)
+	$(VENV)/bin/spotter run trees/cooperative_pick_place.xml --stub
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

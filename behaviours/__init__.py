@@ -1,0 +1,1 @@
+"""py_trees leaves with ports, and the pure decisions they make."""

@@ -1,0 +1,88 @@
+"""Grasp along the shortest horizontal edge (paper §3.1).
+
+The fingers close across the short edge, so the approach runs along the long axis: the base
+target lies on the perpendicular of the short side through the object centre, at a standoff.
+Pure geometry in whatever gravity-aligned frame the cuboid is given in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from drivers.messages import CuboidEstimate, wrap_angle
+
+
+class GraspRefused(Exception):
+    """The object cannot be grasped as asked; the message says why."""
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """A planned short-edge grasp, in the frame of the cuboid it was planned from.
+
+    Attributes:
+        closing_width_m: object extent across the fingers (the short edge), metres.
+        approach_yaw_rad: heading of the approach (from base target towards the object), radians.
+        base_x_m, base_y_m: where the base should stand, metres.
+        base_yaw_rad: base heading facing the object along the approach, radians.
+        clearance_m: opening left on each side of the object, metres.
+    """
+
+    closing_width_m: float
+    approach_yaw_rad: float
+    base_x_m: float
+    base_y_m: float
+    base_yaw_rad: float
+    clearance_m: float
+
+
+def plan_short_edge_grasp(
+    cuboid: CuboidEstimate,
+    *,
+    max_opening_m: float,
+    margin_m: float,
+    standoff_m: float,
+    from_x_m: float = 0.0,
+    from_y_m: float = 0.0,
+) -> GraspPlan:
+    """Plan a grasp across the shortest horizontal edge.
+
+    Of the two base targets on the long axis (one each side), the one nearer
+    ``(from_x_m, from_y_m)`` (the robot's current position in the cuboid's frame) is chosen.
+
+    Args:
+        cuboid: object estimate; ``width_m`` is its short horizontal edge.
+        max_opening_m: gripper's maximum opening, metres (AMIR 740: 0.09).
+        margin_m: opening the fingers need beyond the object, metres.
+        standoff_m: distance from object centre to base target, metres.
+        from_x_m: robot's current x in the cuboid's frame, metres.
+        from_y_m: robot's current y in the cuboid's frame, metres.
+
+    Raises:
+        GraspRefused: when the short edge plus margin exceeds the opening.
+    """
+    short = min(cuboid.length_m, cuboid.width_m)
+    if short + margin_m > max_opening_m:
+        raise GraspRefused(
+            f"short edge {short * 100:.1f} cm + margin {margin_m * 100:.1f} cm exceeds "
+            f"gripper opening {max_opening_m * 100:.1f} cm"
+        )
+    # The long axis is the approach line; with length == width either axis serves.
+    long_axis = cuboid.yaw_rad if cuboid.length_m >= cuboid.width_m else cuboid.yaw_rad + math.pi / 2
+    cx, cy = cuboid.centre.x_m, cuboid.centre.y_m
+    candidates = []
+    for side in (0.0, math.pi):
+        out = long_axis + side  # direction from the object to the base target
+        bx, by = cx + standoff_m * math.cos(out), cy + standoff_m * math.sin(out)
+        candidates.append((math.hypot(bx - from_x_m, by - from_y_m), bx, by, out))
+    _, bx, by, out = min(candidates)
+    approach = wrap_angle(out + math.pi)
+    return GraspPlan(
+        closing_width_m=short,
+        approach_yaw_rad=approach,
+        base_x_m=bx,
+        base_y_m=by,
+        base_yaw_rad=approach,
+        clearance_m=(max_opening_m - short) / 2.0,
+    )

@@ -1,0 +1,87 @@
+"""Step 4: drive to the short side of the object and grasp across its shortest edge."""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+from py_trees.ports import PortInformation
+
+from behaviours.grasp_planning import GraspRefused, plan_short_edge_grasp
+from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
+from drivers import frames
+from drivers.messages import CuboidEstimate, GraspCommand, Pose, wrap_angle
+
+
+class GraspShortEdge(RobotLeaf):
+    """Plan a short-edge grasp, move the base to its target, then grasp.
+
+    The plan is made in the manipulator's base frame at start; the base target goes to the
+    robot in the global frame; after the base arrives the object is re-expressed in the new
+    base frame (from the localised poses) for the grasp command. Refuses, without moving,
+    when the short edge plus ``margin_m`` exceeds ``max_opening_m``.
+    """
+
+    ROLE = "manipulator"
+    INPUT_PORTS = {
+        "robot": robot_port("manipulator"),
+        "object": PortInformation(data_type=CuboidEstimate, required=True, description="Object in this robot's base frame."),
+        "max_opening_m": PortInformation(data_type=float, required=False, default_value=0.09, description="Gripper opening, metres."),
+        "margin_m": PortInformation(data_type=float, required=False, default_value=0.01, description="Opening needed beyond the object, metres."),
+        "standoff_m": PortInformation(data_type=float, required=False, default_value=0.35, description="Object centre to base target, metres."),
+    }
+    OUTPUT_PORTS = {}
+    PORT_BOUNDS = {"max_opening_m": (0.0, 1.0), "margin_m": (0.0, 1.0), "standoff_m": (0.0, 5.0)}
+
+    def start(self) -> None:
+        obj: CuboidEstimate = self.get_input("object")
+        base_frame = f"{self.get_input('robot')}/base"
+        if obj.frame_id != base_frame:
+            raise LeafFailure(f"object is in frame '{obj.frame_id}', expected '{base_frame}' (use SharePose first)")
+        try:
+            self.plan = plan_short_edge_grasp(
+                obj,
+                max_opening_m=self.get_input("max_opening_m"),
+                margin_m=self.get_input("margin_m"),
+                standoff_m=self.get_input("standoff_m"),
+            )
+        except GraspRefused as exc:
+            self.context.report.set("grasp", {"refused": str(exc)})
+            raise LeafFailure(f"grasp refused: {exc}") from None
+        self.object = obj
+        self.pose_at_plan = self.driver.robot_pose()
+        T_aG = frames.matrix_from_pose(self.pose_at_plan)
+        target_local = frames.planar_pose(base_frame, self.plan.base_x_m, self.plan.base_y_m, self.plan.base_yaw_rad)
+        target = frames.pose_from_matrix(T_aG @ frames.matrix_from_pose(target_local), self.pose_at_plan.frame_id)
+        self.context.report.set("grasp", {
+            "closing_width_m": self.plan.closing_width_m,
+            "clearance_m": self.plan.clearance_m,
+            "approach_yaw_rad": self.plan.approach_yaw_rad,
+            "base_target_global": _pose_list(target),
+            "succeeded": False,
+        })
+        self.send("moving to grasp pose", self.driver.move_base(target))
+
+    def step(self) -> Status:
+        result = self.poll()
+        if result is None:
+            return Status.RUNNING
+        if self.phase == "moving to grasp pose":
+            self.send("grasping", self.driver.grasp(self._command(result.value)))
+            return Status.RUNNING
+        self.context.report.get("grasp")["succeeded"] = True
+        return self.succeed(f"grasped across {self.plan.closing_width_m * 100:.1f} cm edge")
+
+    def _command(self, reached: Pose) -> GraspCommand:
+        # Re-express the object in the base frame the robot actually reached.
+        T = frames.invert(frames.matrix_from_pose(reached)) @ frames.matrix_from_pose(self.pose_at_plan)
+        obj = frames.transform_cuboid(self.object, T, self.object.frame_id)
+        approach = frames.rpy_from_rotation(T[:3, :3])[2] + self.plan.approach_yaw_rad
+        return GraspCommand(
+            object_centre=obj.centre,
+            approach_yaw_rad=wrap_angle(approach),
+            closing_width_m=self.plan.closing_width_m,
+            object_height_m=obj.height_m,
+        )
+
+
+def _pose_list(p: Pose) -> dict:
+    return {"x_m": p.x_m, "y_m": p.y_m, "yaw_rad": p.yaw_rad}

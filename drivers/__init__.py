@@ -1,0 +1,1 @@
+"""Everything that talks to a robot: interfaces, wire messages, frames, transports, hardware."""

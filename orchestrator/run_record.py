@@ -1,0 +1,112 @@
+"""The run record: ``events.jsonl`` (status changes, blackboard writes) and ``report.json``."""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+import py_trees
+from pydantic import BaseModel
+
+REPORT_KEYS = ("viewpoints", "chosen_viewpoint", "object", "grasp", "placement", "verified")
+
+
+def to_jsonable(value: Any) -> Any:
+    """Plain JSON data for pydantic models, dataclasses, enums, numpy scalars; non-finite floats as strings."""
+    if isinstance(value, BaseModel):
+        return to_jsonable(value.model_dump(mode="json"))
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    if hasattr(value, "item"):  # numpy scalar
+        return to_jsonable(value.item())
+    return repr(value)
+
+
+class EventLog:
+    """Appends one JSON line per event; flushed per tick so a crash loses at most one tick."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._file: TextIO = path.open("w")
+        self._last_status: dict[str, str] = {}
+
+    def status_changes(self, tick: int, root: py_trees.behaviour.Behaviour) -> list[dict]:
+        """Log every node whose status differs from the last tick; return those events."""
+        events = []
+        for node in root.iterate():
+            status = node.status.value
+            key = str(node.id)
+            if self._last_status.get(key) != status:
+                self._last_status[key] = status
+                events.append({
+                    "t": time.time(), "tick": tick, "type": "status", "node": node.name,
+                    "status": status, "feedback": node.feedback_message,
+                })
+        for e in events:
+            self._write(e)
+        return events
+
+    def blackboard_writes(self, tick: int) -> None:
+        """Log the blackboard writes since the last call and clear the activity stream."""
+        stream = py_trees.blackboard.Blackboard.activity_stream
+        if stream is None:
+            return
+        for item in stream.data:
+            if item.activity_type in (py_trees.blackboard.ActivityType.WRITE.value, py_trees.blackboard.ActivityType.INITIALISED.value):
+                self._write({
+                    "t": time.time(), "tick": tick, "type": "blackboard", "key": item.key,
+                    "client": item.client_name, "value": to_jsonable(item.current_value),
+                })
+        stream.clear()
+
+    def note(self, tick: int, kind: str, **fields: Any) -> None:
+        """Log a run-level event (start, stop, interrupt)."""
+        self._write({"t": time.time(), "tick": tick, "type": kind, **to_jsonable(fields)})
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+    def _write(self, event: dict) -> None:
+        self._file.write(json.dumps(event) + "\n")
+
+
+def build_report(*, outcome: str, failure_reason: str, tree: str, ticks: int, sections: dict[str, Any], extra: dict[str, Any]) -> dict:
+    """``report.json`` content: the fixed keys first, then the rest of the sections and extras."""
+    report: dict[str, Any] = {
+        "outcome": outcome,
+        "failure_reason": failure_reason or None,
+        "tree": tree,
+        "ticks": ticks,
+        "viewpoints": sections.get("viewpoints", []),
+        "chosen_viewpoint": sections.get("chosen_viewpoint"),
+        "object": sections.get("object"),
+        "grasp": sections.get("grasp"),
+        "placement": sections.get("placement"),
+        "verified": bool(sections.get("verified", False)),
+    }
+    for k, v in sections.items():
+        report.setdefault(k, v)
+    report.update(extra)
+    return to_jsonable(report)
+
+
+def write_report(path: Path, report: dict) -> None:
+    """Write ``report.json`` atomically (temp file then rename)."""
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(report, indent=2) + "\n")
+    tmp.replace(path)

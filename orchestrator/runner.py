@@ -1,0 +1,144 @@
+"""The tick loop: tick at a fixed rate until SUCCESS or FAILURE, halt cleanly, always record."""
+
+from __future__ import annotations
+
+import time
+import traceback
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+
+from behaviours.context import LeafContext, RunReport
+from orchestrator.run_record import EventLog, build_report, write_report
+from orchestrator.site import Site
+from orchestrator.tree_loader import load_tree
+
+EXIT_SUCCESS, EXIT_FAILURE, EXIT_INTERRUPTED = 0, 1, 130
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """How a run ended.
+
+    Attributes:
+        outcome: 'SUCCESS', 'FAILURE' or 'INTERRUPTED'.
+        failure_reason: why, when not SUCCESS ('' otherwise).
+        ticks: ticks executed.
+        record_dir: where events.jsonl and report.json are.
+        report: the report as written.
+    """
+
+    outcome: str
+    failure_reason: str
+    ticks: int
+    record_dir: Path
+    report: dict
+
+    @property
+    def exit_code(self) -> int:
+        return {"SUCCESS": EXIT_SUCCESS, "INTERRUPTED": EXIT_INTERRUPTED}.get(self.outcome, EXIT_FAILURE)
+
+
+def failure_reasons(root: py_trees.behaviour.Behaviour) -> str:
+    """The feedback of every failed leaf, in tree order: 'leaf: reason; ...'."""
+    parts = [
+        f"{n.name}: {getattr(n, 'failure_reason', '') or n.feedback_message or 'failed'}"
+        for n in root.iterate()
+        if not n.children and n.status is Status.FAILURE
+    ]
+    return "; ".join(parts)
+
+
+def run_tree(
+    tree_path: str | Path,
+    *,
+    site: Site,
+    drivers: Mapping[str, Any],
+    record_dir: Path,
+    rate_hz: float = 20.0,
+    timeout_s: float | None = None,
+    extra_report: Mapping[str, Any] | None = None,
+    on_tick: Callable[[int, py_trees.behaviour.Behaviour, list[dict], RunReport], None] | None = None,
+) -> RunResult:
+    """Load, set up and tick a tree; write the run record whatever happens.
+
+    Args:
+        tree_path: BT.CPP v4 XML file.
+        site: validated site.
+        drivers: robot name -> driver.
+        record_dir: created if missing; receives events.jsonl and report.json.
+        rate_hz: tick rate; 0 ticks as fast as possible.
+        timeout_s: wall-clock limit, seconds; reaching it halts the tree and fails the run.
+        extra_report: keys added to report.json (mode, seed, site...).
+        on_tick: called after each tick with (tick, root, status-change events, report).
+
+    Raises:
+        UserError: a problem in the tree file (before anything runs or is recorded).
+    """
+    context = LeafContext(drivers=drivers, roles=site.roles(), spots=site.spots())
+    root = load_tree(tree_path, site, context)
+    record_dir.mkdir(parents=True, exist_ok=True)
+    events = EventLog(record_dir / "events.jsonl")
+    tree = py_trees.trees.BehaviourTree(root)
+    py_trees.blackboard.Blackboard.enable_activity_stream(maximum_size=100_000)
+    ticks, outcome, reason = 0, "FAILURE", ""
+    started = time.time()
+    try:
+        events.note(0, "start", tree=str(tree_path), site=site.name)
+        tree.setup(timeout=15.0)
+        period = 1.0 / rate_hz if rate_hz > 0 else 0.0
+        next_tick = time.monotonic()
+        while True:
+            tree.tick()
+            ticks += 1
+            changes = events.status_changes(ticks, root)
+            events.blackboard_writes(ticks)
+            events.flush()
+            if on_tick is not None:
+                on_tick(ticks, root, changes, context.report)
+            if root.status in (Status.SUCCESS, Status.FAILURE):
+                outcome = root.status.value
+                reason = failure_reasons(root) if root.status is Status.FAILURE else ""
+                break
+            if timeout_s is not None and time.time() - started > timeout_s:
+                reason = f"timed out after {timeout_s:g} s ({ticks} ticks)"
+                _halt(root, drivers)
+                break
+            next_tick += period
+            time.sleep(max(0.0, next_tick - time.monotonic()))
+    except KeyboardInterrupt:
+        outcome, reason = "INTERRUPTED", f"interrupted by the user at tick {ticks}"
+        _halt(root, drivers)
+    except Exception as exc:  # a bug or a driver crash: still leave a record behind
+        outcome, reason = "FAILURE", f"internal error: {type(exc).__name__}: {exc}"
+        events.note(ticks, "error", traceback=traceback.format_exc())
+        _halt(root, drivers)
+    finally:
+        events.status_changes(ticks, root)
+        events.note(ticks, "end", outcome=outcome, reason=reason)
+        events.close()
+        py_trees.blackboard.Blackboard.disable_activity_stream()
+        report = build_report(
+            outcome=outcome,
+            failure_reason=reason,
+            tree=str(tree_path),
+            ticks=ticks,
+            sections=context.report.sections,
+            extra={"site": site.name, "duration_s": time.time() - started, **(extra_report or {})},
+        )
+        write_report(record_dir / "report.json", report)
+    return RunResult(outcome, reason, ticks, record_dir, report)
+
+
+def _halt(root: py_trees.behaviour.Behaviour, drivers: Mapping[str, Any]) -> None:
+    """Stop the tree (running leaves get terminate and cancel), then stop every robot."""
+    root.stop(Status.INVALID)
+    for drv in drivers.values():
+        try:
+            drv.stop()
+        except Exception:  # stopping the others matters more than this one's error
+            pass

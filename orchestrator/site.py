@@ -1,0 +1,122 @@
+"""Site files (``sites/*.yaml``): robots, roles, endpoints, calibration, placement spots.
+
+Validated with pydantic; errors name the file, the key path and its line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from drivers.messages import Pose, Vector3
+from orchestrator.errors import UserError
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PoseConfig(_Strict):
+    """A pose in the parent frame: metres and radians."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    z_m: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+
+    def to_pose(self, frame_id: str) -> Pose:
+        return Pose(frame_id=frame_id, **self.model_dump())
+
+
+class RobotConfig(_Strict):
+    """One robot of the site."""
+
+    role: Literal["monitor", "manipulator"]
+    endpoint: str | None = Field(None, description="Zenoh locator of the robot's agent, e.g. 'tcp/127.0.0.1:7447'.")
+    camera_to_base: PoseConfig | None = Field(None, description="Monitor only: camera pose in the base frame (T_cm).")
+    start_pose: PoseConfig | None = Field(None, description="Simulation only: initial base pose, global frame.")
+    gripper_max_opening_m: float | None = Field(None, gt=0, description="Manipulator only: gripper opening, metres.")
+
+
+class SpotConfig(_Strict):
+    """A placement spot centre in the global frame, metres."""
+
+    x_m: float
+    y_m: float
+    z_m: float = 0.0
+
+
+class CalibrationConfig(_Strict):
+    """Thresholds found by the preliminary evaluation (``spotter calibrate``)."""
+
+    d_threshold_cm6: float = Field(1.0e6, gt=0, description="D-optimality threshold, cm^-6.")
+
+
+class Site(_Strict):
+    """A whole site file."""
+
+    name: str
+    frame_id: str = Field("map", description="Global frame all poses and spots are given in.")
+    robots: dict[str, RobotConfig]
+    placement_spots: dict[str, SpotConfig] = Field(default_factory=dict)
+    calibration: CalibrationConfig = Field(default_factory=CalibrationConfig)
+
+    def roles(self) -> dict[str, str]:
+        return {name: r.role for name, r in self.robots.items()}
+
+    def spots(self) -> dict[str, Vector3]:
+        return {n: Vector3(frame_id=self.frame_id, **s.model_dump()) for n, s in self.placement_spots.items()}
+
+
+def load_site(path: str | Path) -> Site:
+    """Read and validate a site file.
+
+    Raises:
+        UserError: unreadable file, YAML syntax, or a value that fails validation; names the key and line.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise UserError(str(path), "", f"cannot read site file: {exc.strerror}") from None
+    try:
+        node = yaml.compose(text)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark else ""
+        raise UserError(str(path), where, f"YAML syntax error: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(data, dict):
+        raise UserError(str(path), "", "expected a mapping with keys name, robots, placement_spots")
+    try:
+        site = Site.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = [str(p) for p in err["loc"]]
+        line = _line_of(node, loc)
+        where = f"line {line}" if line else ""
+        raise UserError(str(path), where, f"{'.'.join(loc)}: {err['msg']}") from None
+    for name, robot in site.robots.items():
+        if robot.role == "monitor" and robot.camera_to_base is None:
+            raise UserError(str(path), f"line {_line_of(node, ['robots', name])}", f"robots.{name}.camera_to_base: required for a monitor")
+    return site
+
+
+def _line_of(node: yaml.Node | None, loc: list[str]) -> int | None:
+    """1-based line of the deepest node along ``loc`` that exists in the YAML."""
+    line = None
+    for key in loc:
+        if not isinstance(node, yaml.MappingNode):
+            break
+        for k, v in node.value:
+            if k.value == key:
+                line, node = k.start_mark.line + 1, v
+                break
+        else:
+            break
+    return line

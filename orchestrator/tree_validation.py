@@ -1,0 +1,167 @@
+"""Check a BT.CPP v4 tree file against the leaf registry and the site, with line numbers.
+
+py_trees' parser (ElementTree) loses line numbers and fails on the first problem with a
+traceback-shaped message, so this pass walks the file with expat first and reports the
+first problem as a :class:`UserError` naming the line and what was expected.
+"""
+
+from __future__ import annotations
+
+import xml.parsers.expat
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from py_trees.parsers.behaviour_tree_xml import DECORATOR_NODES
+from py_trees.ports_utils import convert_str_to_type
+
+from orchestrator.errors import UserError
+from orchestrator.site import Site
+
+COMPOSITES = {"sequence", "selector", "fallback", "parallel"}
+STRUCTURE = {"root", "behaviortree", "subtree", "subtreeplus", "import", "include", "treenodesmodel"}
+
+
+@dataclass
+class XmlNode:
+    """An element with the line it starts on."""
+
+    tag: str
+    attrs: dict[str, str]
+    line: int
+    children: list[XmlNode] = field(default_factory=list)
+
+
+def read_xml(path: Path) -> XmlNode:
+    """Parse ``path`` keeping line numbers.
+
+    Raises:
+        UserError: unreadable file or XML syntax error (with line and column).
+    """
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise UserError(str(path), "", f"cannot read tree file: {exc.strerror}") from None
+    parser = xml.parsers.expat.ParserCreate()
+    stack: list[XmlNode] = [XmlNode("#document", {}, 0)]
+
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        node = XmlNode(tag, attrs, parser.CurrentLineNumber)
+        stack[-1].children.append(node)
+        stack.append(node)
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = lambda tag: stack.pop()
+    try:
+        parser.Parse(data, True)
+    except xml.parsers.expat.ExpatError as exc:
+        raise UserError(str(path), f"line {exc.lineno}", f"XML syntax error: {xml.parsers.expat.errors.messages[exc.code]} (column {exc.offset + 1})") from None
+    return stack[0].children[0]
+
+
+def validate_tree(path: Path, registry: Mapping[str, type], site: Site) -> XmlNode:
+    """Validate a tree file; return its root element.
+
+    Checks: root element and main tree, known node tags, ports of every leaf (unknown, missing
+    required, constant values of the wrong type or out of bounds), robot names and roles,
+    placement-spot names, SubTree IDs.
+
+    Raises:
+        UserError: the first problem found.
+    """
+    root = read_xml(path)
+    p = str(path)
+    if root.tag != "root":
+        raise UserError(p, f"line {root.line}", f"root element is <{root.tag}>, expected <root BTCPP_format=\"4\">")
+    trees = {c.attrs.get("ID"): c for c in root.children if c.tag == "BehaviorTree"}
+    if not trees:
+        raise UserError(p, f"line {root.line}", "no <BehaviorTree ID=...> element")
+    for tree in trees.values():
+        if tree.attrs.get("ID") is None:
+            raise UserError(p, f"line {tree.line}", "<BehaviorTree> needs an ID attribute")
+    main = root.attrs.get("main_tree_to_execute")
+    if main is None and len(trees) > 1:
+        raise UserError(p, f"line {root.line}", "several BehaviorTrees: set main_tree_to_execute on <root>")
+    if main is not None and main not in trees:
+        raise UserError(p, f"line {root.line}", f"main_tree_to_execute='{main}' but the BehaviorTrees are: {', '.join(sorted(trees))}")
+    for tree in trees.values():
+        if len(tree.children) != 1:
+            raise UserError(p, f"line {tree.line}", f"BehaviorTree '{tree.attrs['ID']}' must have exactly one child, has {len(tree.children)}")
+        _walk(tree.children[0], p, registry, site, trees)
+    return root
+
+
+def _walk(node: XmlNode, path: str, registry: Mapping[str, type], site: Site, trees: Mapping[str, XmlNode]) -> None:
+    where = f"line {node.line}"
+    tag = node.tag
+    if tag in registry:
+        if node.children:
+            raise UserError(path, where, f"leaf <{tag}> cannot have children")
+        _check_leaf(node, path, registry[tag], site)
+        return
+    low = tag.lower()
+    if low in ("subtree", "subtreeplus"):
+        if node.attrs.get("ID") not in trees:
+            raise UserError(path, where, f"SubTree ID '{node.attrs.get('ID')}' is not a BehaviorTree in this file (have: {', '.join(sorted(trees))})")
+        return
+    if low in COMPOSITES or low in DECORATOR_NODES:
+        if low in DECORATOR_NODES and len(node.children) != 1:
+            raise UserError(path, where, f"decorator <{tag}> needs exactly one child, has {len(node.children)}")
+        if low in COMPOSITES and not node.children:
+            raise UserError(path, where, f"<{tag}> has no children")
+        for child in node.children:
+            _walk(child, path, registry, site, trees)
+        return
+    known = ", ".join(sorted(registry))
+    raise UserError(path, where, f"unknown node <{tag}>: expected a control node (Sequence, Fallback, Parallel, a decorator, SubTree) or a leaf ({known})")
+
+
+def _check_leaf(node: XmlNode, path: str, cls: type, site: Site) -> None:
+    where = f"line {node.line}"
+    inputs, outputs = cls.input_ports(), cls.output_ports()
+    for attr, value in node.attrs.items():
+        if attr == "name":
+            continue
+        if attr not in inputs and attr not in outputs:
+            raise UserError(path, where, f"<{node.tag}> has no port '{attr}' (ports: {', '.join([*inputs, *outputs])})")
+        is_ref = value.startswith("{") and value.endswith("}")
+        if attr in outputs and not is_ref:
+            raise UserError(path, where, f"<{node.tag}> output port '{attr}' must name a blackboard key like '{{{attr}}}', got '{value}'")
+        if attr in inputs and not is_ref:
+            _check_constant(node, path, cls, attr, value, site)
+    for port, info in {**inputs, **outputs}.items():
+        if info.required and not info.has_default and port not in node.attrs:
+            raise UserError(path, where, f"<{node.tag}> is missing required port '{port}' ({info.description or info.data_type})")
+
+
+def _check_constant(node: XmlNode, path: str, cls: type, port: str, value: str, site: Site) -> None:
+    where = f"line {node.line}"
+    info = cls.input_ports()[port]
+    try:
+        ok, converted = convert_str_to_type(value, info.data_type)
+    except Exception:  # the converter raises assorted errors on bad text
+        ok = False
+    if not ok:
+        raise UserError(path, where, f"<{node.tag}> port '{port}'='{value}': expected {_type_name(info.data_type)}")
+    bounds = getattr(cls, "PORT_BOUNDS", {}).get(port)
+    if bounds and not bounds[0] <= converted <= bounds[1]:
+        raise UserError(path, where, f"<{node.tag}> port '{port}'={value}: expected a value in [{bounds[0]:g}, {bounds[1]:g}]")
+    if port == "robot":
+        role = getattr(cls, "ROLE", None)
+        if converted not in site.robots:
+            raise UserError(path, where, f"<{node.tag}> robot '{converted}' is not in site '{site.name}' (robots: {', '.join(sorted(site.robots))})")
+        if role and site.robots[converted].role != role:
+            raise UserError(path, where, f"<{node.tag}> robot '{converted}' is a {site.robots[converted].role}, expected a {role}")
+    if port in getattr(cls, "SPOT_PORTS", ()):
+        for spot in [converted] if isinstance(converted, str) else converted:
+            if spot not in site.placement_spots:
+                raise UserError(path, where, f"<{node.tag}> spot '{spot}' is not in site '{site.name}' (spots: {', '.join(sorted(site.placement_spots)) or 'none'})")
+
+
+def _type_name(t: object) -> str:
+    names = {float: "a number", int: "an integer", str: "text", bool: "true or false"}
+    if t in names:
+        return names[t]
+    if getattr(t, "__origin__", None) is list:
+        return "a ';'-separated list"
+    return getattr(t, "__name__", str(t))

@@ -1,0 +1,1 @@
+"""Simulated hardware and scripted stub drivers. Never used by a real robot."""

@@ -67,13 +67,13 @@ def criteria_from_samples(samples_m: np.ndarray) -> Criteria:
     trace = float(np.trace(s))
     if sign <= 0:
         return Criteria(math.inf, math.inf, _inv(trace), _inv(eig_max), 0.0, n)
-    log10_d = -logdet / math.log(10.0)
+    log10_d = float(-logdet / math.log(10.0))
     return Criteria(
         d_optimality=10.0**log10_d,
         log10_d=log10_d,
         a_optimality=_inv(trace),
         e_optimality=_inv(eig_max),
-        det_root_cm2=math.exp(logdet / k),
+        det_root_cm2=math.exp(float(logdet) / k),
         n_samples=n,
     )
 

@@ -1,0 +1,54 @@
+"""Helpers for tick-by-tick tests: load a tree file against a stub world and tick it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import py_trees
+
+from behaviours.context import LeafContext
+from orchestrator.site import load_site
+from orchestrator.tree_loader import load_tree
+from sim_stubs.stub_world import StubWorld
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER_TREE = REPO / "trees" / "cooperative_pick_place.xml"
+SIM_LAB = REPO / "sites" / "sim_lab.yaml"
+
+
+class TickedTree:
+    """A tree loaded from a file over a stub world, ticked by hand."""
+
+    def __init__(self, world: StubWorld, tree_file: Path = PAPER_TREE) -> None:
+        self.world = world
+        self.site = load_site(SIM_LAB)
+        self.context = LeafContext(drivers=world.drivers(), roles=self.site.roles(), spots=self.site.spots())
+        self.root = load_tree(tree_file, self.site, self.context)
+        self.tree = py_trees.trees.BehaviourTree(self.root)
+        self.tree.setup(timeout=5.0)
+        self.ticks = 0
+
+    def tick(self) -> None:
+        self.tree.tick()
+        self.ticks += 1
+
+    def leaf(self, short_name: str) -> py_trees.behaviour.Behaviour:
+        """The node whose name ends with ``short_name`` (py_trees prefixes parents' names)."""
+        matches = [n for n in self.root.iterate() if n.name.split(".")[-1] == short_name]
+        assert len(matches) == 1, f"no unique node named {short_name}"
+        return matches[0]
+
+    def status(self, short_name: str) -> py_trees.common.Status:
+        return self.leaf(short_name).status
+
+    def run(self, max_ticks: int = 500) -> py_trees.common.Status:
+        """Tick until the root ends; fail the test if it never does."""
+        for _ in range(max_ticks):
+            self.tick()
+            if self.root.status in (py_trees.common.Status.SUCCESS, py_trees.common.Status.FAILURE):
+                return self.root.status
+        raise AssertionError(f"tree still {self.root.status} after {max_ticks} ticks")
+
+    @property
+    def report(self) -> dict:
+        return self.context.report.sections

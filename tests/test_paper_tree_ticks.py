@@ -1,0 +1,136 @@
+"""The paper's tree, tick by tick, over the scripted stub world."""
+
+import math
+
+import py_trees
+from py_trees.common import Status
+
+from behaviours.context import LeafContext
+from behaviours.leaves import SweepViewpoints
+from drivers.messages import Detection, Vector3
+from sim_stubs.stub_world import StubDelays, StubObject, StubWorld, paper_lab_scenario
+from tests.stub_tree import TickedTree
+
+# Stub delays: detect 1 poll, move 2, sample 2. Detect ends on tick 1 and the sweep starts
+# in the same tick (its first move is polled at once); a command sent from update() is first
+# polled on the next tick. So views are evaluated at ticks 4, 8, 12, ...
+DELAYS = StubDelays(detect=1, move=2, sample=2, observe=1, grasp=2, place=2)
+
+
+def _tree(**scenario) -> TickedTree:
+    return TickedTree(StubWorld(paper_lab_scenario(delays=DELAYS, **scenario)))
+
+
+def test_sweep_stays_running_while_views_are_below_threshold_and_succeeds_on_first_above():
+    t = _tree(d_profile={0: 1e4, 10: 2e4, 20: 1e8, 30: 1e9})
+    evaluated_at = {4: 1, 8: 2, 12: 3}
+    for tick in range(1, 13):
+        t.tick()
+        expected = Status.SUCCESS if tick == 12 else Status.RUNNING
+        assert t.status("sweep_viewpoints") is expected, f"tick {tick}"
+        if tick < 12:
+            assert t.status("grasp_short_edge") is Status.INVALID
+        if tick in evaluated_at:
+            assert len(t.report["viewpoints"]) == evaluated_at[tick]
+    views = t.report["viewpoints"]
+    assert [v["alpha_deg"] for v in views] == [0.0, 10.0, 20.0]
+    assert [v["above_threshold"] for v in views] == [False, False, True]
+    assert t.report["chosen_viewpoint"]["alpha_deg"] == 20.0
+    # D is computed from the stub's samples, so it lands near (not on) the scripted value.
+    assert 7.5 < views[2]["log10_d"] < 8.5 and 3.5 < views[0]["log10_d"] < 4.5
+
+
+def test_sweep_fails_naming_the_best_view_when_none_crosses():
+    t = _tree(d_profile={0: 1e4, 90: 5e5, 180: 1e4, 270: 1e4})
+    assert t.run() is Status.FAILURE
+    sweep = t.leaf("sweep_viewpoints")
+    assert sweep.status is Status.FAILURE
+    assert "no view reached D" in sweep.feedback_message and "at 90 deg" in sweep.feedback_message
+    assert len(t.report["viewpoints"]) == 36
+
+
+def test_paper_tree_succeeds_places_at_vacant_spot_b_and_verifies():
+    t = _tree()
+    assert t.run() is Status.SUCCESS
+    assert t.report["chosen_viewpoint"]["alpha_deg"] == 70.0  # the scripted profile's first view over 1e6
+    assert t.report["placement"]["occupancy"] == {"A": "occupied", "B": "vacant"}
+    assert t.report["placement"]["spot"] == "B"
+    assert t.report["verified"] is True
+    placed = [o for o in t.world.objects if o.label == "bottle" and math.hypot(o.x_m - 1.2, o.y_m - 0.8) < 0.01]
+    assert len(placed) == 1
+
+
+def test_grasp_refuses_too_wide_object_without_moving_the_manipulator():
+    wide = StubObject("bottle", 0.0, 1.5, 0.35, 0.12, 0.10, 0.2)
+    t = _tree(objects=[wide], d_profile={0: 1e8})
+    start = t.world.manipulator.pose
+    assert t.run() is Status.FAILURE
+    grasp = t.leaf("grasp_short_edge")
+    assert grasp.status is Status.FAILURE
+    assert "exceeds gripper opening 9.0 cm" in grasp.feedback_message
+    assert t.world.manipulator.pose == start
+    assert "refused" in t.report["grasp"]
+
+
+def test_spot_choice_picks_the_vacant_spot():
+    t = _tree(d_profile={0: 1e8})
+    t.run()
+    assert t.leaf("choose_free_spot").status is Status.SUCCESS
+    assert t.report["placement"]["spot"] == "B"
+
+
+def test_spot_choice_picks_the_spot_farther_from_objects_when_both_are_vacant():
+    objects = [
+        StubObject("bottle", 0.0, 1.5, 0.35, 0.06, 0.06, 0.205),
+        StubObject("cup", 1.2, 0.5, 0.3, 0.08, 0.08, 0.09),  # 30 cm from B, 50 cm from A
+    ]
+    t = _tree(objects=objects, d_profile={0: 1e8})
+    assert t.run() is Status.SUCCESS
+    assert t.report["placement"]["occupancy"] == {"A": "vacant", "B": "vacant"}
+    assert t.report["placement"]["spot"] == "A"
+
+
+def test_spot_choice_fails_with_reason_when_no_spot_is_vacant():
+    objects = [
+        StubObject("bottle", 0.0, 1.5, 0.35, 0.06, 0.06, 0.205),
+        StubObject("cup", 1.2, 0.05, 0.3, 0.08, 0.08, 0.09),
+        StubObject("book", 1.25, 0.8, 0.27, 0.2, 0.15, 0.03),
+    ]
+    t = _tree(objects=objects, d_profile={0: 1e8})
+    assert t.run() is Status.FAILURE
+    leaf = t.leaf("choose_free_spot")
+    assert leaf.status is Status.FAILURE
+    assert leaf.feedback_message == "no vacant placement spot: A (cup at 5 cm), B (book at 5 cm)"
+
+
+def test_failed_grasp_fails_the_tree_with_the_robots_reason():
+    t = _tree(d_profile={0: 1e8}, grasp_failure="gripper jammed")
+    assert t.run() is Status.FAILURE
+    assert "grasping failed: gripper jammed" in t.leaf("grasp_short_edge").feedback_message
+    assert t.status("choose_free_spot") is Status.INVALID
+
+
+def test_preemption_terminates_the_sweep_and_cancels_its_driver_handle():
+    world = StubWorld(paper_lab_scenario(delays=StubDelays(move=50)))
+    context = LeafContext(drivers=world.drivers(), roles={"monitor": "monitor", "manipulator": "manipulator"})
+    sweep = SweepViewpoints(name="sweep", context=context)
+    sweep.setup_ports(port_remappings={"robot": "/robot", "target": "/target"})
+    writer = py_trees.blackboard.Client(name="test")
+    for key in ("/robot", "/target"):
+        writer.register_key(key, access=py_trees.common.Access.WRITE)
+    writer.set("/robot", "monitor")
+    writer.set("/target", Detection(label="bottle", score=0.9, centre=Vector3(frame_id="map", x_m=0.0, y_m=1.5, z_m=0.35)))
+    # Higher-priority branch fails twice, then succeeds: the selector preempts the sweep.
+    guard = py_trees.behaviours.StatusQueue(name="guard", queue=[Status.FAILURE, Status.FAILURE, Status.SUCCESS], eventually=Status.SUCCESS)
+    root = py_trees.composites.Selector(name="root", memory=False, children=[guard, sweep])
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(timeout=5.0)
+    tree.tick()
+    tree.tick()
+    assert sweep.status is Status.RUNNING
+    move = world.handles[-1]
+    assert not move.cancelled
+    tree.tick()
+    assert sweep.status is Status.INVALID
+    assert move.cancelled
+    assert sweep.feedback_message == "cancelled during moving to 0 deg"

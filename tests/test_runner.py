@@ -1,0 +1,119 @@
+"""The tick loop and the run record."""
+
+import json
+
+import pytest
+
+from orchestrator.cli import main
+from orchestrator.runner import run_tree
+from orchestrator.site import load_site
+from sim_stubs.stub_world import StubDelays, StubWorld, paper_lab_scenario
+from tests.stub_tree import PAPER_TREE, REPO, SIM_LAB
+
+SITE = load_site(SIM_LAB)
+
+
+def _run(tmp_path, world=None, **kwargs):
+    world = world or StubWorld(paper_lab_scenario())
+    return world, run_tree(PAPER_TREE, site=SITE, drivers=world.drivers(), record_dir=tmp_path / "rec", rate_hz=0, **kwargs)
+
+
+def _events(result):
+    return [json.loads(line) for line in (result.record_dir / "events.jsonl").read_text().splitlines()]
+
+
+def test_successful_run_writes_report_with_the_fixed_keys(tmp_path):
+    _, result = _run(tmp_path)
+    report = json.loads((result.record_dir / "report.json").read_text())
+    assert result.exit_code == 0
+    for key in ("outcome", "failure_reason", "tree", "ticks", "viewpoints", "chosen_viewpoint", "object", "grasp", "placement", "verified"):
+        assert key in report
+    assert report["outcome"] == "SUCCESS" and report["failure_reason"] is None
+    assert report["ticks"] == result.ticks > 0
+    assert set(report["viewpoints"][0]) >= {"alpha_deg", "n_samples", "d_optimality", "log10_d"}
+    assert report["chosen_viewpoint"] == {"alpha_deg": 70.0, "d_optimality": report["viewpoints"][-1]["d_optimality"]}
+    assert report["object"]["manipulator"]["frame_id"] == "manipulator/base"
+    assert report["placement"] == {"spot": "B", "occupancy": {"A": "occupied", "B": "vacant"}, "nearest_object_m": report["placement"]["nearest_object_m"]}
+    assert report["verified"] is True
+
+
+def test_events_log_every_status_change_and_blackboard_write(tmp_path):
+    _, result = _run(tmp_path)
+    events = _events(result)
+    sweep = [e["status"] for e in events if e["type"] == "status" and e["node"].endswith("sweep_viewpoints")]
+    assert sweep == ["RUNNING", "SUCCESS"]  # one line per change, not per tick
+    writes = {e["key"] for e in events if e["type"] == "blackboard"}
+    assert {"/target", "/observation", "/object", "/spot", "/spot_position"} <= writes
+    assert events[0]["type"] == "start" and events[-1]["type"] == "end"
+
+
+def test_failed_run_exits_1_with_the_reason_in_the_report(tmp_path):
+    world = StubWorld(paper_lab_scenario(grasp_failure="gripper jammed"))
+    _, result = _run(tmp_path, world)
+    report = json.loads((result.record_dir / "report.json").read_text())
+    assert result.exit_code == 1
+    assert report["outcome"] == "FAILURE"
+    assert report["failure_reason"] == "cooperative_pick_place.grasp_short_edge: grasping failed: gripper jammed"
+
+
+def test_interrupt_terminates_running_leaves_cancels_commands_and_still_records(tmp_path):
+    world = StubWorld(paper_lab_scenario(delays=StubDelays(move=1000)))
+
+    def ctrl_c(tick, root, changes, report):
+        if tick == 3:
+            raise KeyboardInterrupt
+
+    _, result = _run(tmp_path, world, on_tick=ctrl_c)
+    assert result.outcome == "INTERRUPTED" and result.exit_code == 130
+    assert world.handles[-1].cancelled
+    assert world.monitor.stopped == 1 and world.manipulator.stopped == 1
+    report = json.loads((result.record_dir / "report.json").read_text())
+    assert report["outcome"] == "INTERRUPTED" and report["ticks"] == 3
+    sweep = [e for e in _events(result) if e["type"] == "status" and e["node"].endswith("sweep_viewpoints")]
+    assert sweep[-1]["status"] == "INVALID" and sweep[-1]["feedback"].startswith("cancelled during moving")
+
+
+def test_driver_crash_fails_the_run_and_still_records(tmp_path):
+    world = StubWorld(paper_lab_scenario())
+
+    def broken(label, n):
+        raise ConnectionError("camera unplugged")
+
+    world.monitor.collect_shape_samples = broken
+    _, result = _run(tmp_path, world)
+    assert result.exit_code == 1
+    report = json.loads((result.record_dir / "report.json").read_text())
+    assert report["failure_reason"] == "internal error: ConnectionError: camera unplugged"
+    assert any(e["type"] == "error" and "camera unplugged" in e["traceback"] for e in _events(result))
+
+
+def test_timeout_halts_the_tree_and_fails(tmp_path):
+    world = StubWorld(paper_lab_scenario(delays=StubDelays(move=10**9)))
+    _, result = _run(tmp_path, world, timeout_s=0.2)
+    assert result.outcome == "FAILURE" and result.failure_reason.startswith("timed out after 0.2 s")
+    assert world.handles[-1].cancelled
+
+
+def test_inspect_tree_reuses_the_leaves_without_moving_the_manipulator(tmp_path):
+    world = StubWorld(paper_lab_scenario())
+    start = world.manipulator.pose
+    result = run_tree(REPO / "trees" / "inspect_only.xml", site=SITE, drivers=world.drivers(), record_dir=tmp_path / "rec", rate_hz=0)
+    assert result.outcome == "SUCCESS"
+    assert world.manipulator.pose == start
+    assert [v["alpha_deg"] for v in result.report["viewpoints"]] == [0.0, 15.0, 30.0]  # 30 deg: scripted 1.5e5 >= 1e5
+    assert result.report["placement"]["spot"] == "B"
+
+
+def test_cli_run_on_the_stub_world_exits_0_and_prints_each_views_d(tmp_path, capsys):
+    code = main(["run", str(PAPER_TREE), "--stub", "--rate", "0", "--record", str(tmp_path / "rec")])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "STUB world" in out
+    assert out.count("view alpha=") == 8 and "above threshold" in out
+    assert "SUCCESS after" in out
+    assert (tmp_path / "rec" / "report.json").exists()
+
+
+@pytest.mark.parametrize("tree", sorted((REPO / "trees").glob("*.xml")), ids=lambda p: p.name)
+def test_every_bundled_tree_validates(tree, capsys):
+    assert main(["validate", str(tree)]) == 0

@@ -1,0 +1,114 @@
+"""The monitor's "collect N shape samples": capture -> detect -> estimate on successive frames.
+
+Pure orchestration over injected objects (no threads): the monitor driver runs
+:meth:`ShapeSampler.step` from its own worker and polls :attr:`progress`, or calls
+:meth:`collect` to do all frames at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from drivers.messages import CuboidEstimate, Detection, Pose, ShapeSampleBatch
+from drivers.perception.cuboid_estimator import CuboidEstimator
+from drivers.realsense_camera import RGBDFrame
+
+
+class FrameSource(Protocol):
+    """Anything with ``read() -> RGBDFrame`` (e.g. :class:`RealSenseCapture`)."""
+
+    def read(self) -> RGBDFrame: ...
+
+
+class Detector(Protocol):
+    """Anything with ``detect(frame, label) -> list[Detection]``."""
+
+    def detect(self, frame: RGBDFrame, label: str | None = None) -> list[Detection]: ...
+
+
+class ShapeSampler:
+    """Repeated cuboid estimates of one labelled object.
+
+    Args:
+        camera: Frame source.
+        detector: Detector; the highest-scoring detection of the label is used, or on later
+            frames the one nearest (in the image) to the previous sample's box.
+        estimator: Cuboid estimator.
+        max_misses: Frames without a detection or fit tolerated in total before giving up.
+        frame_id: Frame name of the batch (the camera frame).
+    """
+
+    def __init__(self, camera: FrameSource, detector: Detector, estimator: CuboidEstimator, max_misses: int = 30,
+                 frame_id: str = "monitor/camera") -> None:
+        self.camera = camera
+        self.detector = detector
+        self.estimator = estimator
+        self.max_misses = max_misses
+        self.frame_id = frame_id
+        self.reset("", 0)
+
+    def reset(self, label: str, n: int) -> None:
+        """Start a new collection of ``n`` samples of ``label``."""
+        self.label, self.n = label, int(n)
+        self.samples: list[tuple[CuboidEstimate, float]] = []
+        self.misses = 0
+        self._last_box: np.ndarray | None = None
+
+    @property
+    def progress(self) -> str:
+        """Human-readable progress, e.g. '350/1000 samples'."""
+        return f"{len(self.samples)}/{self.n} samples" + (f", {self.misses} frames missed" if self.misses else "")
+
+    @property
+    def done(self) -> bool:
+        """True once ``n`` samples are in."""
+        return len(self.samples) >= self.n
+
+    def _choose(self, detections: list[Detection]) -> Detection | None:
+        cands = [d for d in detections if d.label == self.label and d.box is not None]
+        if not cands:
+            return None
+        if self._last_box is None:
+            return max(cands, key=lambda d: d.score)
+        centres = np.array([[(d.box.x1_px + d.box.x2_px) / 2, (d.box.y1_px + d.box.y2_px) / 2] for d in cands])
+        return cands[int(np.argmin(np.linalg.norm(centres - self._last_box, axis=1)))]
+
+    def step(self) -> CuboidEstimate | None:
+        """Process one frame; returns its estimate or None (a miss).
+
+        Raises:
+            RuntimeError: more than ``max_misses`` frames without a fit.
+        """
+        frame = self.camera.read()
+        det = self._choose(self.detector.detect(frame, self.label))
+        est = self.estimator.estimate(frame, det) if det is not None else None
+        if est is None:
+            self.misses += 1
+            if self.misses > self.max_misses:
+                raise RuntimeError(f"shape sampling of {self.label!r}: {self.misses} frames without a cuboid ({self.progress})")
+            return None
+        self._last_box = np.array([(det.box.x1_px + det.box.x2_px) / 2, (det.box.y1_px + det.box.y2_px) / 2])
+        self.samples.append((est, frame.stamp_s))
+        return est
+
+    def batch(self, observer_pose: Pose) -> ShapeSampleBatch:
+        """The samples so far as a :class:`ShapeSampleBatch` (per-sample capture stamps)."""
+        return ShapeSampleBatch(
+            label=self.label,
+            frame_id=self.frame_id,
+            samples_m=[(e.length_m, e.width_m, e.height_m) for e, _ in self.samples],
+            yaws_rad=[e.yaw_rad for e, _ in self.samples],
+            centres_m=[(e.centre.x_m, e.centre.y_m, e.centre.z_m) for e, _ in self.samples],
+            stamps_s=[t for _, t in self.samples],
+            observer_pose=observer_pose,
+        )
+
+    def collect(self, label: str, n: int, observer_pose: Pose, should_stop: Callable[[], bool] | None = None) -> ShapeSampleBatch:
+        """Run until ``n`` samples (or ``should_stop()``), then return the batch."""
+        self.reset(label, n)
+        while not self.done and not (should_stop and should_stop()):
+            self.step()
+        return self.batch(observer_pose)

@@ -1,0 +1,68 @@
+"""Depth cuboid fit on analytic renders with D435-like noise."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.perception.cuboid_depth import DepthCuboidEstimator, fit_plane_ransac
+from drivers.perception.cuboid_estimator import make_estimator
+from sim_stubs.render_analytic import Box
+from sim_stubs.render_analytic import D435_848, expected_camera_yaw, frame, gt_detection, noisy, scene_at_range, yaw_error_deg
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 25.0, 50.0, 75.0])
+@pytest.mark.parametrize("plane_known", [True, False])
+def test_depth_fit_recovers_dimensions_within_1cm_and_yaw_within_3deg_at_1m(yaw_deg, plane_known):
+    scene, x = scene_at_range(D435_848, pitch_deg=35.0, range_m=1.0)
+    box = Box(x, 0.04, 0.20, 0.12, 0.10, math.radians(yaw_deg))
+    colour, depth = scene.render([box])
+    rng = np.random.default_rng(int(yaw_deg))
+    est = DepthCuboidEstimator(plane=scene.support_plane() if plane_known else None)
+    e = est.estimate(frame(colour, noisy(depth, D435_848.fx_px, rng), D435_848), gt_detection(scene, box, margin_px=4))
+    assert abs(e.length_m - 0.20) < 0.01 and abs(e.width_m - 0.12) < 0.01 and abs(e.height_m - 0.10) < 0.01
+    assert yaw_error_deg(e.yaw_rad, expected_camera_yaw(scene, box)) < 3.0
+    centre = scene.to_camera(np.array([box.x_m, box.y_m, box.height_m / 2]))
+    assert np.linalg.norm(e.centre.as_array() - centre) < 0.01
+
+
+def test_depth_fit_outputs_canonical_order_when_the_long_side_faces_away():
+    scene, x = scene_at_range(D435_848, pitch_deg=35.0)
+    box = Box(x, 0.0, 0.08, 0.18, 0.06, 0.0)  # "width" argument is the longer edge
+    colour, depth = scene.render([box])
+    e = DepthCuboidEstimator(plane=scene.support_plane()).estimate(frame(colour, depth, D435_848), gt_detection(scene, box, 4))
+    assert e.length_m == pytest.approx(0.18, abs=0.01) and e.width_m == pytest.approx(0.08, abs=0.01)
+    assert yaw_error_deg(e.yaw_rad, expected_camera_yaw(scene, Box(x, 0.0, 0.18, 0.08, 0.06, math.pi / 2))) < 3.0
+
+
+def test_repeated_estimates_vary_more_at_a_grazing_view_than_a_steep_one():
+    def spread(pitch_deg):
+        scene, x = scene_at_range(D435_848, pitch_deg)
+        box = Box(x, 0.0, 0.20, 0.12, 0.10, math.radians(45))
+        colour, depth = scene.render([box])
+        det = gt_detection(scene, box, 4)
+        est = DepthCuboidEstimator(plane=scene.support_plane())
+        rng = np.random.default_rng(7)
+        s = [est.estimate(frame(colour, noisy(depth, D435_848.fx_px, rng), D435_848, k), det) for k in range(12)]
+        dims = np.array([(e.length_m, e.width_m, e.height_m) for e in s])
+        return float(np.linalg.norm(dims.std(axis=0)))
+
+    assert spread(15.0) > 2.0 * spread(60.0)
+
+
+def test_ransac_plane_matches_the_table():
+    scene, _ = scene_at_range(D435_848, 35.0)
+    _, depth = scene.render([])
+    v, u = np.mgrid[0:480:8, 0:848:8]
+    z = depth[::8, ::8]
+    pts = np.stack([(u - 424) / 447 * z, (v - 240) / 447 * z, z], -1).reshape(-1, 3)
+    plane = fit_plane_ransac(pts[pts[:, 2] > 0])
+    truth = scene.support_plane()
+    assert plane.normal @ truth.normal > math.cos(math.radians(0.5))
+    assert plane.offset_m == pytest.approx(truth.offset_m, abs=0.002)
+
+
+def test_factory_builds_by_site_file_name_and_rejects_unknown():
+    assert make_estimator("depth").method == "depth"
+    with pytest.raises(ValueError, match="cuboid_method"):
+        make_estimator("lidar")

@@ -1,0 +1,67 @@
+"""capture -> detect -> estimate over N frames through the software RealSense device."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.messages import Pose
+from drivers.perception.cuboid_depth import DepthCuboidEstimator
+from drivers.perception.shape_sampler import ShapeSampler
+from drivers.perception.tabletop_detector import TabletopDetector
+from drivers.software_camera import SoftwareCamera
+from sim_stubs.render_analytic import Box
+from sim_stubs.render_analytic import VGA, noisy, scene_at_range
+
+POSE = Pose(frame_id="map", x_m=1.0, y_m=2.0, yaw_rad=0.3)
+
+
+class PushingCamera:
+    """Pushes a noisy render into the software device before each read."""
+
+    def __init__(self, cam, capture, colour, depth, seed=0, t0_s=100.0):
+        self.cam, self.capture, self.colour, self.depth = cam, capture, colour, depth
+        self.rng = np.random.default_rng(seed)
+        self.t_s = t0_s
+
+    def read(self):
+        self.t_s += 1 / 30
+        self.cam.push(self.colour, noisy(self.depth, VGA.fx_px, self.rng), self.t_s)
+        return self.capture.read()
+
+
+def _setup(objects):
+    scene, x = scene_at_range(VGA, 35.0)
+    colour, depth = scene.render(objects(x))
+    cam = SoftwareCamera(VGA)
+    return scene, cam, colour, depth
+
+
+def test_batch_has_n_samples_with_per_frame_stamps_and_true_dimensions():
+    scene, cam, colour, depth = _setup(lambda x: [Box(x, 0.0, 0.20, 0.12, 0.10, math.radians(30))])
+    with cam.capture() as cap:
+        src = PushingCamera(cam, cap, colour, depth)
+        sampler = ShapeSampler(src, TabletopDetector(label="box"), DepthCuboidEstimator(plane=scene.support_plane()))
+        batch = sampler.collect("box", 5, POSE)
+    assert len(batch.samples_m) == 5 and batch.observer_pose == POSE
+    np.testing.assert_allclose(batch.stamps_s, 100.0 + np.arange(1, 6) / 30, atol=1e-6)
+    np.testing.assert_allclose(batch.array_m().mean(axis=0), (0.20, 0.12, 0.10), atol=0.01)
+    assert sampler.progress == "5/5 samples"
+
+
+def test_missing_object_fails_with_a_clear_error_after_max_misses():
+    scene, cam, colour, depth = _setup(lambda x: [])
+    with cam.capture() as cap:
+        sampler = ShapeSampler(PushingCamera(cam, cap, colour, depth), TabletopDetector(label="box", plane=scene.support_plane()),
+                               DepthCuboidEstimator(plane=scene.support_plane()), max_misses=3)
+        with pytest.raises(RuntimeError, match="4 frames without a cuboid"):
+            sampler.collect("box", 2, POSE)
+
+
+def test_should_stop_ends_collection_early_with_the_samples_so_far():
+    scene, cam, colour, depth = _setup(lambda x: [Box(x, 0.0, 0.20, 0.12, 0.10, 0.0)])
+    with cam.capture() as cap:
+        sampler = ShapeSampler(PushingCamera(cam, cap, colour, depth), TabletopDetector(label="box"),
+                               DepthCuboidEstimator(plane=scene.support_plane()))
+        batch = sampler.collect("box", 10, POSE, should_stop=lambda: len(sampler.samples) >= 3)
+    assert len(batch.samples_m) == 3

@@ -62,7 +62,16 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--timeout", type=float, help="give up after this many seconds")
     r.add_argument("--seed", type=int, default=0, help="seed of the stub or simulated world")
     r.add_argument("--quiet", action="store_true", help="print only the outcome")
+    r.add_argument("--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)")
     r.set_defaults(func=_run)
+
+    a = sub.add_parser("agent", help="serve robots' local drivers on Zenoh")
+    a.add_argument("robots", nargs="+", help="robot names from the site file; robots served by one process share one world")
+    a.add_argument("--site", type=Path, default=SIM_LAB)
+    a.add_argument("--stub", action="store_true", help="serve the scripted stub world's drivers")
+    a.add_argument("--seed", type=int, default=0)
+    a.add_argument("--stub-move-polls", type=int, default=2, help="polls (at 50 Hz) a stub motion takes")
+    a.set_defaults(func=_agent)
     return p
 
 
@@ -89,28 +98,74 @@ def _run(args: argparse.Namespace) -> int:
     if args.sim:
         raise UserError("--sim", "", "the embedded simulation is not built yet; use --stub for the scripted stub world")
     if args.site is None and not args.stub:
-        raise UserError("--site", "", "give a site file of real robots, or --stub for the scripted stub world")
+        raise UserError("--site", "", "give a site file of robots, or --stub for the scripted stub world")
     site = load_site(args.site or SIM_LAB)
-    if not args.stub:
-        raise UserError(str(args.site), "", "driving real robots needs the Zenoh driver clients, not built yet; add --stub")
-    drivers, mode = _stub_drivers(site, args.seed), "stub"
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
-    if not args.quiet:
-        print(f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, seed {args.seed}); record in {record}/")
-    result = run_tree(
-        args.tree,
-        site=site,
-        drivers=drivers,
-        record_dir=record,
-        rate_hz=args.rate,
-        timeout_s=args.timeout,
-        extra_report={"mode": mode, "seed": args.seed},
-        on_tick=None if args.quiet else _Printer(),
-    )
+    # Check the tree before opening any session, so file mistakes exit 2 at once.
+    load_tree(args.tree, site, _offline_context(site))
+    kwargs = dict(site=site, record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=None if args.quiet else _Printer())
+    if args.stub:
+        if not args.quiet:
+            print(f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, seed {args.seed}); record in {record}/")
+        result = run_tree(args.tree, drivers=_stub_drivers(site, args.seed), extra_report={"mode": "stub", "seed": args.seed}, **kwargs)
+    else:
+        result = _run_on_zenoh(args, site, kwargs)
     line = f"spotter: {result.outcome} after {result.ticks} ticks"
     print(line + (f": {result.failure_reason}" if result.failure_reason else ""))
     print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json)")
     return result.exit_code
+
+
+def _run_on_zenoh(args: argparse.Namespace, site: Site, kwargs: dict):
+    from drivers.zenoh_client import RobotUnavailable
+    from drivers.zenoh_fleet import ZenohFleet
+
+    z = site.zenoh
+    if not args.quiet:
+        print(f"spotter: running {args.tree} on robots over Zenoh (router {z.router}, prefix {z.prefix}); record in {kwargs['record_dir']}/")
+    with ZenohFleet(z, site.roles(), site.command_timeouts_s) as fleet:
+        try:
+            fleet.connect(args.connect_timeout)
+        except RobotUnavailable as exc:
+            raise UserError(str(args.site), "robots", f"{exc} (is `spotter agent` running and pointed at {z.router}?)") from None
+        return run_tree(args.tree, drivers=fleet.clients, health_check=fleet.health, extra_report={"mode": "zenoh", "router": z.router}, **kwargs)
+
+
+def _agent(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    import zenoh
+
+    from drivers.zenoh_agent import RobotAgent
+    from drivers.zenoh_config import client_config
+    from sim_stubs.stub_world import StubDelays, StubWorld, paper_lab_scenario
+
+    site = load_site(args.site)
+    for name in args.robots:
+        if name not in site.robots:
+            raise UserError(str(args.site), "robots", f"no robot '{name}' (robots: {', '.join(sorted(site.robots))})")
+    if not args.stub:
+        raise UserError("--stub", "", "hardware and simulated local drivers are not wired to the agent yet; use --stub")
+    z = site.zenoh
+    creds = z.auth.robots.get(args.robots[0]) if z.auth else None
+    world = StubWorld(paper_lab_scenario(seed=args.seed, delays=StubDelays(move=args.stub_move_polls)))
+    local = {"monitor": world.monitor, "manipulator": world.manipulator}
+    done = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    signal.signal(signal.SIGINT, lambda *_: done.set())
+    with zenoh.open(client_config(z, creds)) as session:
+        agents = [
+            RobotAgent(session, prefix=z.prefix, name=n, role=site.robots[n].role, driver=local[site.robots[n].role], state_rate_hz=z.state_rate_hz)
+            for n in args.robots
+        ]
+        for agent in agents:
+            agent.start()
+        print(f"spotter agent: serving {', '.join(args.robots)} (stub world, seed {args.seed}) via {z.router}", flush=True)
+        done.wait()
+        for agent in agents:
+            agent.close()
+    return 0
 
 
 def _stub_drivers(site: Site, seed: int) -> dict[str, object]:

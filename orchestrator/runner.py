@@ -63,6 +63,7 @@ def run_tree(
     timeout_s: float | None = None,
     extra_report: Mapping[str, Any] | None = None,
     on_tick: Callable[[int, py_trees.behaviour.Behaviour, list[dict], RunReport], None] | None = None,
+    health_check: Callable[[], str] | None = None,
 ) -> RunResult:
     """Load, set up and tick a tree; write the run record whatever happens.
 
@@ -75,6 +76,8 @@ def run_tree(
         timeout_s: wall-clock limit, seconds; reaching it halts the tree and fails the run.
         extra_report: keys added to report.json (mode, seed, site...).
         on_tick: called after each tick with (tick, root, status-change events, report).
+        health_check: called before each tick; a non-empty answer (e.g. a robot vanished)
+            halts the tree, stops every robot and fails the run with that reason.
 
     Raises:
         UserError: a problem in the tree file (before anything runs or is recorded).
@@ -93,6 +96,11 @@ def run_tree(
         period = 1.0 / rate_hz if rate_hz > 0 else 0.0
         next_tick = time.monotonic()
         while True:
+            problem = health_check() if health_check is not None else ""
+            if problem:
+                reason = problem
+                _halt(root, drivers)
+                break
             tree.tick()
             ticks += 1
             changes = events.status_changes(ticks, root)
@@ -102,7 +110,9 @@ def run_tree(
                 on_tick(ticks, root, changes, context.report)
             if root.status in (Status.SUCCESS, Status.FAILURE):
                 outcome = root.status.value
-                reason = failure_reasons(root) if root.status is Status.FAILURE else ""
+                if root.status is Status.FAILURE:
+                    reason = failure_reasons(root)
+                    _stop_robots(drivers)  # a failed task leaves no robot moving
                 break
             if timeout_s is not None and time.time() - started > timeout_s:
                 reason = f"timed out after {timeout_s:g} s ({ticks} ticks)"
@@ -137,6 +147,10 @@ def run_tree(
 def _halt(root: py_trees.behaviour.Behaviour, drivers: Mapping[str, Any]) -> None:
     """Stop the tree (running leaves get terminate and cancel), then stop every robot."""
     root.stop(Status.INVALID)
+    _stop_robots(drivers)
+
+
+def _stop_robots(drivers: Mapping[str, Any]) -> None:
     for drv in drivers.values():
         try:
             drv.stop()

@@ -12,6 +12,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from drivers.messages import Pose, Vector3
+from drivers.zenoh_config import ZenohSettings
 from orchestrator.errors import UserError
 
 
@@ -37,7 +38,6 @@ class RobotConfig(_Strict):
     """One robot of the site."""
 
     role: Literal["monitor", "manipulator"]
-    endpoint: str | None = Field(None, description="Zenoh locator of the robot's agent, e.g. 'tcp/127.0.0.1:7447'.")
     camera_to_base: PoseConfig | None = Field(None, description="Monitor only: camera pose in the base frame (T_cm).")
     start_pose: PoseConfig | None = Field(None, description="Simulation only: initial base pose, global frame.")
     gripper_max_opening_m: float | None = Field(None, gt=0, description="Manipulator only: gripper opening, metres.")
@@ -65,6 +65,8 @@ class Site(_Strict):
     robots: dict[str, RobotConfig]
     placement_spots: dict[str, SpotConfig] = Field(default_factory=dict)
     calibration: CalibrationConfig = Field(default_factory=CalibrationConfig)
+    zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
+    command_timeouts_s: dict[str, float] = Field(default_factory=dict, description="Per-command result deadlines, seconds.")
 
     def roles(self) -> dict[str, str]:
         return {name: r.role for name, r in self.robots.items()}
@@ -101,6 +103,7 @@ def load_site(path: str | Path) -> Site:
         line = _line_of(node, loc)
         where = f"line {line}" if line else ""
         raise UserError(str(path), where, f"{'.'.join(loc)}: {err['msg']}") from None
+    site = site.model_copy(update={"zenoh": site.zenoh.resolve_paths(path.parent)})
     for name, robot in site.robots.items():
         if robot.role == "monitor" and robot.camera_to_base is None:
             raise UserError(str(path), f"line {_line_of(node, ['robots', name])}", f"robots.{name}.camera_to_base: required for a monitor")

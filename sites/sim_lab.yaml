@@ -5,14 +5,12 @@ frame_id: map
 robots:
   monitor:
     role: monitor
-    endpoint: tcp/127.0.0.1:7447
     # Camera optical frame (z forward, x right, y down) looking along the base's +x,
     # 10 cm ahead of the base origin and 45 cm above the floor.
     camera_to_base: {x_m: 0.10, y_m: 0.0, z_m: 0.45, roll_rad: -1.5707963, pitch_rad: 0.0, yaw_rad: -1.5707963}
     start_pose: {x_m: 0.0, y_m: 2.7, yaw_rad: -1.5707963}
   manipulator:
     role: manipulator
-    endpoint: tcp/127.0.0.1:7447
     gripper_max_opening_m: 0.09
     start_pose: {x_m: 0.0, y_m: 0.0, yaw_rad: 1.5707963}
 placement_spots:
@@ -20,3 +18,8 @@ placement_spots:
   B: {x_m: 1.2, y_m: 0.8, z_m: 0.25}
 calibration:
   d_threshold_cm6: 1.0e6
+zenoh:
+  prefix: spotter
+  router: tcp/127.0.0.1:7447   # the orchestrator listens here; agents connect as clients
+  lease_s: 1.0
+  request_timeout_s: 2.0

@@ -139,6 +139,7 @@ class RobotAgent:
                         raise WireError(f"goal_id '{request.goal_id}' already used")
                 self._dispatch(command, request.goal_id, args)
             except WireError as exc:
+                log.warning("%s: refused request on cmd/%s: %s", self.name, command, exc)
                 query.reply_err(dump(ErrorReply(error=str(exc))), encoding=json_encoding("ErrorReply"))
                 return
             except Exception as exc:  # a driver refusing at once: report, keep serving
@@ -175,6 +176,7 @@ class RobotAgent:
 
     # -- goals --------------------------------------------------------------------------------
     def _dispatch(self, command: str, goal_id: str, args: Any) -> None:
+        log.info("%s: goal %s %s accepted", self.name, goal_id, command)
         if command == "stop":
             self.driver.stop()
             self._finish(goal_id, CommandResult(state=CommandState.SUCCEEDED))
@@ -221,6 +223,7 @@ class RobotAgent:
         self._finish(goal_id, result)
 
     def _finish(self, goal_id: str, result: CommandResult) -> None:
+        log.info("%s: goal %s %s%s", self.name, goal_id, result.state.value, f": {result.reason}" if result.reason else "")
         payload, enc = encode_result(goal_id, result)
         with self._lock:
             self._goals.pop(goal_id, None)

@@ -100,15 +100,17 @@ def router_config(settings: ZenohSettings) -> zenoh.Config:
     return conf
 
 
-def client_config(settings: ZenohSettings, credentials: Credentials | None = None) -> zenoh.Config:
+def client_config(settings: ZenohSettings, credentials: Credentials | None = None, *, connect_timeout_s: float | None = None) -> zenoh.Config:
     """Config of a client session (an agent, or a tool) connecting to the router.
 
     The client keeps retrying the router rather than exiting, so agents may start first.
+    ``zenoh.open`` waits for the router up to ``connect_timeout_s`` (None: as long as it
+    takes), then returns and goes on retrying in the background.
     """
     conf = _base("client", settings)
     conf.insert_json5("connect/endpoints", json.dumps([_locator(settings)]))
     conf.insert_json5("connect/exit_on_failure", "false")
-    conf.insert_json5("connect/timeout_ms", "-1")
+    conf.insert_json5("connect/timeout_ms", "-1" if connect_timeout_s is None else str(int(connect_timeout_s * 1000)))
     if credentials is not None:
         conf.insert_json5("transport/auth/usrpwd/user", json.dumps(credentials.user))
         conf.insert_json5("transport/auth/usrpwd/password", json.dumps(credentials.password_file.read_text().strip()))

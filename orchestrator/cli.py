@@ -132,6 +132,7 @@ def _run_on_zenoh(args: argparse.Namespace, site: Site, kwargs: dict):
 
 
 def _agent(args: argparse.Namespace) -> int:
+    import logging
     import signal
     import threading
 
@@ -151,6 +152,7 @@ def _agent(args: argparse.Namespace) -> int:
     creds = z.auth.robots.get(args.robots[0]) if z.auth else None
     world = StubWorld(paper_lab_scenario(seed=args.seed, delays=StubDelays(move=args.stub_move_polls)))
     local = {"monitor": world.monitor, "manipulator": world.manipulator}
+    logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="%(asctime)s %(message)s")
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
     signal.signal(signal.SIGINT, lambda *_: done.set())

@@ -169,7 +169,7 @@ def test_run_of_a_malformed_tree_exits_2_without_a_traceback(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["--sim"], "the embedded simulation is not built yet"),
-    ([], "give a site file of real robots, or --stub"),
+    ([], "give a site file of robots, or --stub"),
 ])
 def test_run_without_a_usable_world_exits_2(tmp_path, capsys, args, message):
     code = main(["run", str(_tree(tmp_path, GOOD_LEAVES)), *args])

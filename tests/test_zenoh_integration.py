@@ -1,0 +1,203 @@
+"""Agents and orchestrator as separate processes over real Zenoh on loopback."""
+
+import contextlib
+import json
+import signal
+import time
+
+import pytest
+import zenoh
+
+from drivers.messages import CommandState
+from drivers.zenoh_client import ZenohMonitorClient
+from drivers.zenoh_config import Credentials, ZenohSettings, client_config, router_config
+from drivers.zenoh_wire import GoalRequest, dump
+from tests.zenoh_processes import REPO, Proc, free_port, start_agent, write_site
+
+PAPER_TREE = str(REPO / "trees" / "cooperative_pick_place.xml")
+
+
+@pytest.fixture
+def procs():
+    started: list[Proc] = []
+    yield started
+    for p in started:
+        p.close()
+
+
+def _orchestrator(tmp_path, site, procs, *extra):
+    p = Proc(["run", PAPER_TREE, "--site", str(site), "--record", str(tmp_path / "rec"), "--rate", "50", "--quiet", *extra], tmp_path / "orchestrator.log")
+    procs.append(p)
+    return p
+
+
+def _report(tmp_path):
+    return json.loads((tmp_path / "rec" / "report.json").read_text())
+
+
+def _wait_for_event(tmp_path, node_suffix, status, timeout_s=20.0):
+    path = tmp_path / "rec" / "events.jsonl"
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if path.exists():
+            for line in path.read_text().splitlines():
+                e = json.loads(line)
+                if e.get("type") == "status" and e["node"].endswith(node_suffix) and e["status"] == status:
+                    return
+        time.sleep(0.02)
+    raise AssertionError(f"{node_suffix} never {status}")
+
+
+def test_paper_tree_runs_end_to_end_over_zenoh(tmp_path, procs):
+    site = write_site(tmp_path, free_port())
+    procs.append(start_agent(tmp_path, site, "monitor", "manipulator"))
+    orch = _orchestrator(tmp_path, site, procs)
+    assert orch.wait(60) == 0, orch.text()
+    report = _report(tmp_path)
+    assert report["mode"] == "zenoh"
+    assert report["verified"] is True and report["placement"]["spot"] == "B"
+    assert report["chosen_viewpoint"]["alpha_deg"] == 70.0
+
+
+def test_killed_agent_fails_the_run_naming_the_robot_in_under_2_s_and_stops_the_other(tmp_path, procs):
+    site = write_site(tmp_path, free_port())
+    monitor = start_agent(tmp_path, site, "monitor", extra=("--stub-move-polls", "50"))
+    manipulator = start_agent(tmp_path, site, "manipulator")
+    procs += [monitor, manipulator]
+    orch = _orchestrator(tmp_path, site, procs)
+    _wait_for_event(tmp_path, "sweep_viewpoints", "RUNNING")
+    t0 = time.monotonic()
+    monitor.kill(signal.SIGKILL)
+    assert orch.wait(10) == 1
+    elapsed = time.monotonic() - t0
+    assert elapsed < 2.0
+    assert "robot 'monitor' disappeared" in _report(tmp_path)["failure_reason"]
+    manipulator.wait_for("stop accepted", timeout_s=5)
+
+
+def test_frozen_agent_is_detected_after_the_lease(tmp_path, procs):
+    site = write_site(tmp_path, free_port())
+    monitor = start_agent(tmp_path, site, "monitor", extra=("--stub-move-polls", "50"))
+    procs += [monitor, start_agent(tmp_path, site, "manipulator")]
+    orch = _orchestrator(tmp_path, site, procs)
+    _wait_for_event(tmp_path, "sweep_viewpoints", "RUNNING")
+    t0 = time.monotonic()
+    monitor.kill(signal.SIGSTOP)
+    assert orch.wait(15) == 1
+    assert time.monotonic() - t0 < 1.0 + 3.0  # lease 1 s, plus the router's lease check period
+    assert "robot 'monitor'" in _report(tmp_path)["failure_reason"]
+    monitor.kill(signal.SIGCONT)
+
+
+def test_timed_out_command_fails_its_leaf_with_a_reason(tmp_path, procs):
+    site = write_site(tmp_path, free_port(), extra="command_timeouts_s: {move_base: 0.5}\n")
+    procs.append(start_agent(tmp_path, site, "monitor", "manipulator", extra=("--stub-move-polls", "1000000")))
+    orch = _orchestrator(tmp_path, site, procs)
+    assert orch.wait(30) == 1
+    reason = _report(tmp_path)["failure_reason"]
+    assert "sweep_viewpoints: moving to 0 deg failed: robot 'monitor' did not finish 'move_base' within 0.5 s" in reason
+
+
+@contextlib.contextmanager
+def _router_with_monitor(tmp_path, procs, *agent_args):
+    """This test process as the router (the orchestrator's role), a monitor agent as a process."""
+    port = free_port()
+    site = write_site(tmp_path, port)
+    settings = ZenohSettings(router=f"tcp/127.0.0.1:{port}", request_timeout_s=1.0)
+    with zenoh.open(router_config(settings)) as session:
+        agent = start_agent(tmp_path, site, "monitor", extra=agent_args)
+        procs.append(agent)
+        client = ZenohMonitorClient(session, prefix="spotter", name="monitor", request_timeout_s=1.0)
+        try:
+            client.connect(15.0)
+            yield session, client, agent
+        finally:
+            client.close()
+
+
+@pytest.fixture
+def router_and_monitor(tmp_path, procs):
+    with _router_with_monitor(tmp_path, procs) as parts:
+        yield parts
+
+
+def _ask(session, key, payload):
+    replies = list(session.get(key, payload=payload, timeout=2.0))
+    assert len(replies) == 1, f"expected one reply on {key}"
+    r = replies[0]
+    return (True, r.ok.payload.to_bytes().decode()) if r.ok is not None else (False, r.err.payload.to_bytes().decode())
+
+
+def _await(handle, timeout_s=5.0):
+    deadline = time.monotonic() + timeout_s
+    while not handle.state().done and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return handle.state()
+
+
+def test_malformed_payload_gets_an_error_reply_naming_the_problem(router_and_monitor):
+    session, client, agent = router_and_monitor
+    ok, text = _ask(session, "spotter/monitor/cmd/detect", b"{not json")
+    assert not ok and "cmd/detect" in text and "Invalid JSON" in text
+    ok, text = _ask(session, "spotter/monitor/cmd/collect_shape_samples", dump(GoalRequest(goal_id="g1", args={"label": "bottle", "n": "many"})))
+    assert not ok and "collect_shape_samples: args.n: Input should be a valid integer" in text
+    assert _await(client.detect("bottle")) is CommandState.SUCCEEDED  # still serving
+
+
+def test_unknown_command_gets_an_error_reply_and_the_agent_stays_up(router_and_monitor):
+    session, client, agent = router_and_monitor
+    ok, text = _ask(session, "spotter/monitor/cmd/fly", dump(GoalRequest(goal_id="g2")))
+    assert not ok and "unknown command 'fly' for monitor 'monitor'" in text
+    ok, text = _ask(session, "spotter/monitor/cmd/grasp", dump(GoalRequest(goal_id="g3")))
+    assert not ok and "unknown command 'grasp'" in text  # a monitor has no gripper
+    handle = client.collect_shape_samples("bottle", 50)
+    assert _await(handle) is CommandState.SUCCEEDED
+    assert len(handle.result().value.samples_m) == 50
+
+
+def test_cancel_on_the_client_cancels_the_goal_on_the_robot(tmp_path, procs):
+    with _router_with_monitor(tmp_path, procs, "--stub-move-polls", "100000") as (session, client, agent):
+        handle = client.move_base(client.robot_pose())
+        deadline = time.monotonic() + 5
+        while handle.state() is CommandState.PENDING and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert handle.state() is CommandState.RUNNING
+        handle.cancel()
+        assert handle.state() is CommandState.CANCELLED
+        agent.wait_for(f"goal {handle.goal_id} CANCELLED", timeout_s=5)
+
+
+def test_client_without_credentials_cannot_command_a_robot(tmp_path, procs):
+    port = free_port()
+    (tmp_path / "users.txt").write_text("orchestrator:orch-secret\nmonitor:mon-secret\nmanipulator:man-secret\n")
+    for user, pw in (("orchestrator", "orch-secret"), ("monitor", "mon-secret"), ("manipulator", "man-secret"), ("intruder", "guess")):
+        (tmp_path / f"{user}.pw").write_text(pw + "\n")
+    auth = """\
+        access_control: true
+        auth:
+          dictionary_file: users.txt
+          orchestrator: {user: orchestrator, password_file: orchestrator.pw}
+          robots:
+            monitor: {user: monitor, password_file: monitor.pw}
+            manipulator: {user: manipulator, password_file: manipulator.pw}
+        """
+    site = write_site(tmp_path, port, extra_zenoh=auth)
+    from orchestrator.site import load_site
+
+    settings = load_site(site).zenoh
+    with zenoh.open(router_config(settings)) as session:
+        agent = start_agent(tmp_path, site, "monitor")
+        procs.append(agent)
+        client = ZenohMonitorClient(session, prefix="spotter", name="monitor", request_timeout_s=1.0)
+        client.connect(15.0)
+        assert _await(client.detect("bottle")) is CommandState.SUCCEEDED  # the orchestrator may
+        request = dump(GoalRequest(goal_id="intruder1", args={"label": "bottle"}))
+        # No credentials, or a wrong password: the router refuses the session.
+        for creds in (None, Credentials(user="intruder", password_file=tmp_path / "intruder.pw")):
+            with pytest.raises(zenoh.ZError, match="Unable to connect"):
+                zenoh.open(client_config(settings, creds, connect_timeout_s=1.0))
+        # A robot's valid credentials: connected, but access control drops its commands.
+        with zenoh.open(client_config(settings, settings.auth.robots["manipulator"], connect_timeout_s=5.0)) as other:
+            assert list(other.get("spotter/monitor/cmd/detect", payload=request, timeout=1.0)) == []
+        client.close()
+    assert "intruder1" not in agent.text()

@@ -1,0 +1,57 @@
+"""Wire format: results round-trip, shape samples as a compact binary block, errors name the field."""
+
+import numpy as np
+import pytest
+
+from drivers.messages import CommandResult, CommandState, Detection, Pose, ShapeSampleBatch, Vector3
+from drivers.zenoh_wire import SAMPLES_ENCODING, COMMANDS, WireError, decode_result, encode_result, parse_args
+
+
+def _batch(n):
+    rng = np.random.default_rng(1)
+    x = rng.normal(0.1, 0.01, size=(n, 3))
+    return ShapeSampleBatch(
+        label="bottle", frame_id="monitor/camera", samples_m=[tuple(r) for r in x], yaws_rad=list(rng.normal(size=n)),
+        centres_m=[tuple(r) for r in rng.normal(size=(n, 3))], stamps_s=list(np.arange(n) / 30.0),
+        observer_pose=Pose(frame_id="map", x_m=1.0, yaw_rad=0.5),
+    )
+
+
+def test_shape_samples_round_trip_bit_exactly_in_binary():
+    batch = _batch(1000)
+    payload, enc = encode_result("g", CommandResult(state=CommandState.SUCCEEDED, value=batch))
+    assert enc == SAMPLES_ENCODING
+    goal_id, result = decode_result(payload, enc, ShapeSampleBatch)
+    assert goal_id == "g" and result.ok
+    assert result.value == batch
+
+
+def test_binary_samples_are_several_times_smaller_than_json():
+    batch = _batch(1000)
+    payload, _ = encode_result("g", CommandResult(state=CommandState.SUCCEEDED, value=batch))
+    assert len(payload) < 70_000 < len(batch.model_dump_json()) / 2  # 8 float64 a row, vs ~150 kB of JSON
+
+
+def test_detections_round_trip_as_json():
+    dets = [Detection(label="cup", score=0.8, centre=Vector3(frame_id="c", x_m=0.1, y_m=0.2, z_m=1.0))]
+    payload, enc = encode_result("g", CommandResult(state=CommandState.SUCCEEDED, value=dets))
+    assert enc == "application/json;spotter.GoalResult"
+    _, result = decode_result(payload, enc, COMMANDS["detect"][1])
+    assert result.value == dets
+
+
+def test_failure_reason_survives_the_wire():
+    payload, enc = encode_result("g", CommandResult(state=CommandState.FAILED, reason="gripper jammed"))
+    _, result = decode_result(payload, enc, type(None))
+    assert result.state is CommandState.FAILED and result.reason == "gripper jammed"
+
+
+def test_truncated_binary_result_is_a_wire_error():
+    payload, enc = encode_result("g", CommandResult(state=CommandState.SUCCEEDED, value=_batch(10)))
+    with pytest.raises(WireError, match="malformed result"):
+        decode_result(payload[:-9], enc, ShapeSampleBatch)
+
+
+def test_bad_argument_names_the_field():
+    with pytest.raises(WireError, match=r"observe_spot: args\.radius_m: Input should be greater than or equal to 0"):
+        parse_args("observe_spot", {"spot": "A", "centre": {"frame_id": "map", "x_m": 0, "y_m": 0}, "radius_m": -1})

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from behaviours.shape_samples import covariance_matrix
+
 CM_PER_M = 100.0
 
 
@@ -44,11 +46,12 @@ class Criteria:
             raise ValueError(f"unknown criterion {criterion!r}: expected 'D', 'A' or 'E'") from None
 
 
-def criteria_from_samples(samples_m: np.ndarray) -> Criteria:
+def criteria_from_samples(samples_m: np.ndarray, covariance: str = "sample") -> Criteria:
     """Compute D, A and E optimality of shape samples.
 
     Args:
         samples_m: (n, k) array of shape estimates in metres, n > k.
+        covariance: "sample" or "mcd" (robust to a few gross outliers).
 
     Returns:
         The criteria in centimetre units. A singular covariance (identical samples) gives
@@ -57,11 +60,8 @@ def criteria_from_samples(samples_m: np.ndarray) -> Criteria:
     Raises:
         ValueError: if there are not more samples than parameters.
     """
-    x = np.asarray(samples_m, dtype=float) * CM_PER_M
-    if x.ndim != 2 or x.shape[0] <= x.shape[1]:
-        raise ValueError(f"need an (n, k) array with n > k, got shape {x.shape}")
-    n, k = x.shape
-    s = np.cov(x, rowvar=False)
+    s, n = covariance_matrix(np.asarray(samples_m, dtype=float) * CM_PER_M, covariance)
+    k = s.shape[0]
     sign, logdet = np.linalg.slogdet(s)
     eig_max = float(np.linalg.eigvalsh(s)[-1])
     trace = float(np.trace(s))

@@ -39,52 +39,39 @@ def viewpoint_pose(centre: Vector3, bearing: float, *, radius_m: float, camera_f
     )
 
 
-def summarise_batch(batch: ShapeSampleBatch) -> CuboidEstimate:
-    """Mean cuboid of a batch, in the batch's frame, canonical order (length >= width).
+def summarise_samples(batch: ShapeSampleBatch, samples_m: np.ndarray, yaws_rad: np.ndarray) -> CuboidEstimate:
+    """Mean cuboid of canonical samples from ``batch``, in the batch's frame.
 
-    Each sample's longer horizontal edge is taken as its length; its yaw turns by 90 deg when
-    the estimator reported the edges the other way round. Yaw is averaged as an axial
-    quantity (period pi) because a cuboid's edge direction has no sign.
+    Args:
+        batch: where the samples came from (label, frame, centres, stamps).
+        samples_m: the first n samples of the batch in canonical order (L1 >= L2), metres.
+        yaws_rad: their canonical yaws (heading of L1), radians.
+
+    Yaw is averaged as an axial quantity (period pi): a cuboid's edge direction has no sign.
     """
-    x = batch.array_m()
-    yaws = np.asarray(batch.yaws_rad, dtype=float)
-    swapped = x[:, 1] > x[:, 0]
-    length = np.where(swapped, x[:, 1], x[:, 0])
-    width = np.where(swapped, x[:, 0], x[:, 1])
-    yaws = np.where(swapped, yaws + math.pi / 2, yaws)
-    mean_yaw = 0.5 * math.atan2(float(np.mean(np.sin(2 * yaws))), float(np.mean(np.cos(2 * yaws))))
-    cx, cy, cz = np.mean(np.asarray(batch.centres_m, dtype=float), axis=0)
+    n = len(samples_m)
+    mean_yaw = 0.5 * math.atan2(float(np.mean(np.sin(2 * yaws_rad))), float(np.mean(np.cos(2 * yaws_rad))))
+    cx, cy, cz = np.mean(np.asarray(batch.centres_m[:n], dtype=float), axis=0)
+    length, width, height = (float(v) for v in np.mean(samples_m, axis=0))
     return CuboidEstimate(
         label=batch.label,
         centre=Vector3(frame_id=batch.frame_id, x_m=float(cx), y_m=float(cy), z_m=float(cz)),
         yaw_rad=mean_yaw,
-        length_m=float(np.mean(length)),
-        width_m=float(np.mean(width)),
-        height_m=float(np.mean(x[:, 2])),
-        stamp_s=float(batch.stamps_s[-1]) if batch.stamps_s else 0.0,
+        length_m=max(length, width),
+        width_m=min(length, width),
+        height_m=height,
+        stamp_s=float(batch.stamps_s[n - 1]) if batch.stamps_s else 0.0,
     )
 
 
-@dataclass(frozen=True)
-class ViewRecord:
-    """One visited view, as the report lists it.
-
-    Attributes:
-        alpha_deg: view angle (see module docstring), degrees.
-        n_samples: samples collected at the view.
-        d_optimality: D in cm^-6.
-        log10_d: log10 of D.
-        a_optimality: 1/trace(S), cm^-2.
-        e_optimality: 1/lambda_max(S), cm^-2.
-        criterion_value: the value compared against the threshold.
-        above_threshold: whether it crossed.
-    """
-
-    alpha_deg: float
-    n_samples: int
-    d_optimality: float
-    log10_d: float
-    a_optimality: float
-    e_optimality: float
-    criterion_value: float
-    above_threshold: bool
+def merge_batches(first: ShapeSampleBatch | None, more: ShapeSampleBatch) -> ShapeSampleBatch:
+    """Append ``more`` to ``first`` (same view); the observer pose is the latest."""
+    if first is None:
+        return more
+    return first.model_copy(update={
+        "samples_m": first.samples_m + more.samples_m,
+        "yaws_rad": first.yaws_rad + more.yaws_rad,
+        "centres_m": first.centres_m + more.centres_m,
+        "stamps_s": first.stamps_s + more.stamps_s,
+        "observer_pose": more.observer_pose,
+    })

@@ -129,7 +129,8 @@ def _check_leaf(node: XmlNode, path: str, cls: type, site: Site) -> None:
             raise UserError(path, where, f"<{node.tag}> output port '{attr}' must name a blackboard key like '{{{attr}}}', got '{value}'")
         if attr in inputs and not is_ref:
             _check_constant(node, path, cls, attr, value, site)
-    for port, info in {**inputs, **outputs}.items():
+    # Unwired outputs are fine: py_trees gives them a private key.
+    for port, info in inputs.items():
         if info.required and not info.has_default and port not in node.attrs:
             raise UserError(path, where, f"<{node.tag}> is missing required port '{port}' ({info.description or info.data_type})")
 

@@ -45,7 +45,8 @@ def test_sweep_fails_naming_the_best_view_when_none_crosses():
     assert t.run() is Status.FAILURE
     sweep = t.leaf("sweep_viewpoints")
     assert sweep.status is Status.FAILURE
-    assert "no view reached D" in sweep.feedback_message and "at 90 deg" in sweep.feedback_message
+    assert sweep.feedback_message.startswith("no view of 36 decided above D >= 1e+06; best lower 95% bound")
+    assert sweep.feedback_message.endswith("at 90 deg")
     assert len(t.report["viewpoints"]) == 36
 
 

@@ -31,7 +31,8 @@ def test_successful_run_writes_report_with_the_fixed_keys(tmp_path):
     assert report["outcome"] == "SUCCESS" and report["failure_reason"] is None
     assert report["ticks"] == result.ticks > 0
     assert set(report["viewpoints"][0]) >= {"alpha_deg", "n_samples", "d_optimality", "log10_d"}
-    assert report["chosen_viewpoint"] == {"alpha_deg": 70.0, "d_optimality": report["viewpoints"][-1]["d_optimality"]}
+    chosen = report["chosen_viewpoint"]
+    assert (chosen["alpha_deg"], chosen["d_optimality"], chosen["threshold_met"]) == (70.0, report["viewpoints"][-1]["d_optimality"], True)
     assert report["object"]["manipulator"]["frame_id"] == "manipulator/base"
     assert report["placement"] == {"spot": "B", "occupancy": {"A": "occupied", "B": "vacant"}, "nearest_object_m": report["placement"]["nearest_object_m"]}
     assert report["verified"] is True

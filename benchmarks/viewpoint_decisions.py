@@ -1,0 +1,187 @@
+"""Monte Carlo benchmark: samples to a view decision, and views visited per search.
+
+Run: python benchmarks/viewpoint_decisions.py [--trials N] [--seed S]
+
+Part 1, for true D / threshold in {1/10, 1/5, 1/2, 2, 5, 10}: mean and 95th-percentile
+samples to a decision, error rate (wrong side) and undecided rate, for
+  paper    n = 1000, point estimate 1/det(S) > threshold,
+  seq      SequentialDRule, indifference 1 (rates hold at the threshold itself),
+  seq-iz   SequentialDRule, indifference sqrt(2) (rates hold at 2x from the threshold),
+  seq-mcd  seq-iz with the MCD covariance (contaminated data only; N/4 trials: MCD is slow),
+on Gaussian samples with known Sigma, multivariate t (df = 3, same covariance) and
+Gaussian with 1 % of frames with L1/L2 swapped (an undetected yaw flip).
+
+Part 2: views visited, travel on the circle and samples for the "sweep" and "symmetric"
+strategies over random object yaws and start bearings, on a synthetic D(beta) profile with
+the cuboid symmetry, each view decided by seq-iz; fallback to the best lower bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from multiprocessing import Pool
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from behaviours.stopping_rule import Decision, SequentialDRule  # noqa: E402
+from behaviours.view_search import (  # noqa: E402
+    ViewRecord,
+    best_view,
+    circle_travel_m,
+    fold_beta,
+    plan_view_angles,
+)
+
+SD_M = np.array([0.002, 0.0015, 0.001])
+CORR = np.array([[1.0, 0.3, 0.1], [0.3, 1.0, 0.2], [0.1, 0.2, 1.0]])
+SIGMA_M2 = CORR * np.outer(SD_M, SD_M)
+CHOL = np.linalg.cholesky(SIGMA_M2)
+MEAN_M = np.array([0.30, 0.20, 0.10])
+TRUE_D_CM6 = 1.0 / np.linalg.det(SIGMA_M2 * 1e4)
+RATIOS = (0.1, 0.2, 0.5, 2.0, 5.0, 10.0)
+CAP = 1000
+IZ = math.sqrt(2.0)
+
+
+def draw(rng: np.random.Generator, variant: str, n: int = CAP, scale: float = 1.0) -> np.ndarray:
+    """n samples (metres) with covariance scale^2 * Sigma."""
+    z = rng.standard_normal((n, 3))
+    if variant == "t3":  # multivariate t, df = 3, rescaled so its covariance is Sigma
+        z *= np.sqrt((3.0 - 2.0) / rng.chisquare(3.0, size=(n, 1)))
+    x = MEAN_M + scale * z @ CHOL.T
+    if variant == "flip1%":
+        idx = rng.random(n) < 0.01
+        x[idx] = x[idx][:, [1, 0, 2]]
+    return x
+
+
+def run_rule(rule: SequentialDRule, x: np.ndarray):
+    n = 0
+    while True:
+        n += rule.next_n(n)
+        r = rule.assess(x[:n])
+        if r.decision is not Decision.CONTINUE:
+            return r
+
+
+def one_cell(task):
+    """(variant, rule name, ratio, trials, seed) -> (n used, error flags, undecided flags)."""
+    variant, name, ratio, trials, seed = task
+    rng = np.random.default_rng(seed)
+    threshold = TRUE_D_CM6 / ratio
+    truth_above = ratio > 1.0
+    rules = {
+        "seq": SequentialDRule(threshold_d=threshold),
+        "seq-iz": SequentialDRule(threshold_d=threshold, indifference=IZ),
+        "seq-mcd": SequentialDRule(threshold_d=threshold, indifference=IZ, covariance="mcd"),
+    }
+    ns, err, und = [], [], []
+    for _ in range(trials):
+        x = draw(rng, variant)
+        if name == "paper":
+            above = 1.0 / np.linalg.det(np.cov(x * 100.0, rowvar=False)) > threshold
+            n, decided = CAP, True
+        else:
+            r = run_rule(rules[name], x)
+            n, decided, above = r.n_used, r.decision is not Decision.UNDECIDED, r.decision is Decision.ABOVE
+        ns.append(n)
+        und.append(not decided)
+        err.append(decided and above != truth_above)
+    return np.array(ns), np.array(err), np.array(und)
+
+
+def decision_tables(trials: int, seed: int, pool: Pool) -> None:
+    variants = ("gaussian", "t3", "flip1%")
+    tasks = []
+    for v in variants:
+        names = ["paper", "seq", "seq-iz"] + (["seq-mcd"] if v == "flip1%" else [])
+        for name in names:
+            t = max(20, trials // 4) if name == "seq-mcd" else trials
+            for i, ratio in enumerate(RATIOS):
+                tasks.append((v, name, ratio, t, seed + 1000 * len(tasks) + i))
+    results = dict(zip([(t[0], t[1], t[2]) for t in tasks], pool.map(one_cell, tasks)))
+    for v in variants:
+        print(f"\n== samples to a decision: {v}  (true D = {TRUE_D_CM6:.3g} cm^-6; threshold = D / ratio)")
+        print(f"{'rule':8s} {'metric':10s} " + " ".join(f"{r:>7g}" for r in RATIOS))
+        for name in [n for (vv, n, _) in results if vv == v and _ == RATIOS[0]]:
+            rows = {"mean n": [], "p95 n": [], "error": [], "undecided": [], "1000/mean": []}
+            for ratio in RATIOS:
+                ns, err, und = results[(v, name, ratio)]
+                rows["mean n"].append(f"{ns.mean():7.1f}")
+                rows["p95 n"].append(f"{np.percentile(ns, 95):7.0f}")
+                rows["error"].append(f"{err.mean():7.3f}")
+                rows["undecided"].append(f"{und.mean():7.3f}")
+                rows["1000/mean"].append(f"{CAP / ns.mean():7.1f}")
+            t = len(results[(v, name, RATIOS[0])][0])
+            for metric, cells in rows.items():
+                print(f"{name:8s} {metric:10s} " + " ".join(cells) + (f"   ({t} trials)" if metric == "mean n" else ""))
+
+
+# Synthetic D(beta): log10 D peaks ``peak`` decades above the threshold at beta* = 35 deg off
+# an end-face normal; a function of cos(2 beta), so D(beta) = D(-beta) = D(180 deg - beta).
+# Acceptance windows (folded beta): broad 24-44 deg, narrow 29-41 deg, unreachable none.
+THRESHOLD_VIEWS = 1e6
+BETA_STAR = math.radians(35.0)
+PROFILES = {"broad": 0.8, "narrow": 0.3, "unreachable": -0.2}
+
+
+def d_profile(beta_rad, peak):
+    return THRESHOLD_VIEWS * 10.0 ** (peak - 8.0 * (np.cos(2 * beta_rad) - math.cos(2 * BETA_STAR)) ** 2)
+
+
+def one_search(task):
+    """(strategy, trials, seed) -> per-trial views, travel (m), samples, threshold met."""
+    strategy, profile, trials, seed, step_deg, radius_m = task
+    rng = np.random.default_rng(seed)
+    rule = SequentialDRule(threshold_d=THRESHOLD_VIEWS, indifference=IZ)
+    out = []
+    for _ in range(trials):
+        yaw, bearing = rng.uniform(-math.pi, math.pi, 2)
+        plan = plan_view_angles(strategy, object_yaw_rad=yaw, current_bearing_rad=bearing, step_deg=step_deg)
+        records, samples = [], 0
+        for alpha in plan:
+            d = float(d_profile(fold_beta(alpha, yaw), PROFILES[profile]))
+            r = run_rule(rule, draw(rng, "gaussian", scale=(TRUE_D_CM6 / d) ** (1.0 / 6.0)))
+            samples += r.n_used
+            records.append(ViewRecord(float(alpha), r.d_lower, r.d_point, r.decision is Decision.ABOVE))
+            if records[-1].accepted:
+                break
+        choice = best_view(records)
+        path = [r.bearing_rad for r in records] + ([] if choice.threshold_met else [choice.record.bearing_rad])
+        out.append((len(records), circle_travel_m(path, radius_m, start_rad=bearing), samples, choice.threshold_met))
+    return np.array(out, dtype=float)
+
+
+def search_table(trials: int, seed: int, pool: Pool, step_deg: float = 10.0, radius_m: float = 1.5) -> None:
+    keys = [(p, s) for p in PROFILES for s in ("sweep", "symmetric")]
+    res = pool.map(one_search, [(s, p, trials, seed + i, step_deg, radius_m) for i, (p, s) in enumerate(keys)])
+    print(f"\n== view search over random yaws and start bearings ({trials} trials, step {step_deg:g} deg, "
+          f"radius {radius_m} m, D(beta) peak at {math.degrees(BETA_STAR):g} deg, seq-iz per view; "
+          f"travel includes the approach and the fallback move)")
+    print(f"{'profile':12s} {'strategy':10s} {'views mean':>10s} {'views p95':>10s} {'travel m':>9s} "
+          f"{'travel p95':>10s} {'samples':>8s} {'met':>6s}")
+    for (profile, name), r in zip(keys, res):
+        print(f"{profile:12s} {name:10s} {r[:, 0].mean():10.2f} {np.percentile(r[:, 0], 95):10.0f} {r[:, 1].mean():9.2f} "
+              f"{np.percentile(r[:, 1], 95):10.2f} {r[:, 2].mean():8.0f} {r[:, 3].mean():6.2f}")
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=1500, help="Monte Carlo trials per cell")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    with Pool(min(2, os.cpu_count() or 1)) as pool:
+        decision_tables(args.trials, args.seed, pool)
+        search_table(args.trials, args.seed + 99, pool)
+    print(f"\n({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -35,28 +35,52 @@ def to_jsonable(value: Any) -> Any:
 
 
 class EventLog:
-    """Appends one JSON line per event; flushed per tick so a crash loses at most one tick."""
+    """Appends one JSON line per event; flushed per tick so a crash loses at most one tick.
+
+    Status changes are caught as each node is ticked (through :meth:`visitor`), so a node that
+    fails and is reset to INVALID within one tick still shows its FAILURE, and again after the
+    tick for nodes that were stopped without being ticked.
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self._file: TextIO = path.open("w")
         self._last_status: dict[str, str] = {}
+        self._tick = 0
+        self._pending: list[dict] = []
+
+    def visitor(self) -> py_trees.visitors.VisitorBase:
+        """A visitor to add to the tree: logs each node's status as it is ticked."""
+        log = self
+
+        class _StatusVisitor(py_trees.visitors.VisitorBase):
+            def __init__(self) -> None:
+                super().__init__(full=False)
+
+            def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
+                log._observe(behaviour)
+
+        return _StatusVisitor()
+
+    def begin_tick(self, tick: int) -> None:
+        self._tick = tick
 
     def status_changes(self, tick: int, root: py_trees.behaviour.Behaviour) -> list[dict]:
-        """Log every node whose status differs from the last tick; return those events."""
-        events = []
+        """Log nodes whose status changed since last seen; return this tick's status events."""
+        self._tick = tick
         for node in root.iterate():
-            status = node.status.value
-            key = str(node.id)
-            if self._last_status.get(key) != status:
-                self._last_status[key] = status
-                events.append({
-                    "t": time.time(), "tick": tick, "type": "status", "node": node.name,
-                    "status": status, "feedback": node.feedback_message,
-                })
-        for e in events:
-            self._write(e)
+            self._observe(node)
+        events, self._pending = self._pending, []
         return events
+
+    def _observe(self, node: py_trees.behaviour.Behaviour) -> None:
+        status, key = node.status.value, str(node.id)
+        if self._last_status.get(key) == status:
+            return
+        self._last_status[key] = status
+        event = {"t": time.time(), "tick": self._tick, "type": "status", "node": node.name, "status": status, "feedback": node.feedback_message}
+        self._pending.append(event)
+        self._write(event)
 
     def blackboard_writes(self, tick: int) -> None:
         """Log the blackboard writes since the last call and clear the activity stream."""

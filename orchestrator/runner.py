@@ -87,6 +87,7 @@ def run_tree(
     record_dir.mkdir(parents=True, exist_ok=True)
     events = EventLog(record_dir / "events.jsonl")
     tree = py_trees.trees.BehaviourTree(root)
+    tree.add_visitor(events.visitor())
     py_trees.blackboard.Blackboard.enable_activity_stream(maximum_size=100_000)
     ticks, outcome, reason = 0, "FAILURE", ""
     started = time.time()
@@ -101,8 +102,9 @@ def run_tree(
                 reason = problem
                 _halt(root, drivers)
                 break
-            tree.tick()
             ticks += 1
+            events.begin_tick(ticks)
+            tree.tick()
             changes = events.status_changes(ticks, root)
             events.blackboard_writes(ticks)
             events.flush()

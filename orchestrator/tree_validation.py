@@ -147,6 +147,9 @@ def _check_constant(node: XmlNode, path: str, cls: type, port: str, value: str, 
     bounds = getattr(cls, "PORT_BOUNDS", {}).get(port)
     if bounds and not bounds[0] <= converted <= bounds[1]:
         raise UserError(path, where, f"<{node.tag}> port '{port}'={value}: expected a value in [{bounds[0]:g}, {bounds[1]:g}]")
+    choices = getattr(cls, "PORT_CHOICES", {}).get(port)
+    if choices and converted not in choices:
+        raise UserError(path, where, f"<{node.tag}> port '{port}'='{value}': expected one of {', '.join(choices)}")
     if port == "robot":
         role = getattr(cls, "ROLE", None)
         if converted not in site.robots:

@@ -25,12 +25,19 @@ class TickedTree:
         self.context = LeafContext(drivers=world.drivers(), roles=self.site.roles(), spots=self.site.spots())
         self.root = load_tree(tree_file, self.site, self.context)
         self.tree = py_trees.trees.BehaviourTree(self.root)
+        self.tree.add_visitor(_Seen(self))
         self.tree.setup(timeout=5.0)
         self.ticks = 0
+        self.seen: dict[str, set[py_trees.common.Status]] = {}
 
     def tick(self) -> None:
         self.tree.tick()
         self.ticks += 1
+        for node in self.root.iterate():
+            self._saw(node)
+
+    def _saw(self, node: py_trees.behaviour.Behaviour) -> None:
+        self.seen.setdefault(node.name.split(".")[-1], set()).add(node.status)
 
     def leaf(self, short_name: str) -> py_trees.behaviour.Behaviour:
         """The node whose name ends with ``short_name`` (py_trees prefixes parents' names)."""
@@ -52,3 +59,14 @@ class TickedTree:
     @property
     def report(self) -> dict:
         return self.context.report.sections
+
+
+class _Seen(py_trees.visitors.VisitorBase):
+    """Records every status a node shows as it is ticked (a FAILURE can be reset within a tick)."""
+
+    def __init__(self, tree: TickedTree) -> None:
+        super().__init__(full=False)
+        self.tree = tree
+
+    def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
+        self.tree._saw(behaviour)

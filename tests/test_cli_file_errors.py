@@ -175,3 +175,10 @@ def test_run_without_a_usable_world_exits_2(tmp_path, capsys, args, message):
     code = main(["run", str(_tree(tmp_path, GOOD_LEAVES)), *args])
     assert code == 2
     assert message in capsys.readouterr().err
+
+
+def test_unknown_choice_lists_the_allowed_values(tmp_path, capsys):
+    path = _tree(tmp_path, '      <SweepViewpoints robot="monitor" target="{t}" strategy="zigzag" observation="{o}" alpha_deg="{a}"/>')
+    code, err = _validate(capsys, path)
+    assert code == 2
+    assert f"{path}:line 4: <SweepViewpoints> port 'strategy'='zigzag': expected one of sweep, symmetric" in err

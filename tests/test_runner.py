@@ -118,3 +118,11 @@ def test_cli_run_on_the_stub_world_exits_0_and_prints_each_views_d(tmp_path, cap
 @pytest.mark.parametrize("tree", sorted((REPO / "trees").glob("*.xml")), ids=lambda p: p.name)
 def test_every_bundled_tree_validates(tree, capsys):
     assert main(["validate", str(tree)]) == 0
+
+
+def test_events_keep_a_failure_that_was_reset_within_the_same_tick(tmp_path):
+    world = StubWorld(paper_lab_scenario(d_profile={0: 1e4}))
+    result = run_tree(REPO / "trees" / "pick_place_confident.xml", site=SITE, drivers=world.drivers(), record_dir=tmp_path / "rec", rate_hz=0)
+    assert result.outcome == "SUCCESS"
+    flag = [e["status"] for e in _events(result) if e["type"] == "status" and e["node"].endswith("view_met_threshold")]
+    assert "FAILURE" in flag

@@ -1,5 +1,6 @@
 """The task's leaves, one per step; ``LEAVES`` maps each XML tag to its class."""
 
+from behaviours.leaves.check_flag import CheckFlag
 from behaviours.leaves.choose_free_spot import ChooseFreeSpot
 from behaviours.leaves.detect_target import DetectTarget
 from behaviours.leaves.grasp_short_edge import GraspShortEdge
@@ -10,7 +11,7 @@ from behaviours.leaves.verify_placement import VerifyPlacement
 
 LEAVES = {
     cls.__name__: cls
-    for cls in (DetectTarget, SweepViewpoints, SharePose, GraspShortEdge, ChooseFreeSpot, PlaceObject, VerifyPlacement)
+    for cls in (CheckFlag, DetectTarget, SweepViewpoints, SharePose, GraspShortEdge, ChooseFreeSpot, PlaceObject, VerifyPlacement)
 }
 
 __all__ = ["LEAVES", *LEAVES]

@@ -10,7 +10,7 @@ from py_trees.ports import PortInformation
 
 from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
 from behaviours.shape_samples import canonicalise
-from behaviours.view_evaluation import ViewAssessment, ViewPolicy, assess_view
+from behaviours.view_evaluation import COVARIANCES, CRITERIA, RULES, ViewAssessment, ViewPolicy, assess_view
 from behaviours.view_search import ViewRecord as SearchRecord
 from behaviours.view_search import best_view, circle_travel_m, plan_view_angles
 from behaviours.viewpoints import bearing_rad, merge_batches, summarise_samples, viewpoint_pose
@@ -76,6 +76,13 @@ class SweepViewpoints(RobotLeaf):
         "beta": (1e-6, 0.5),
         "indifference": (1.0, 100.0),
         "probe_samples": (4, 100_000),
+    }
+    PORT_CHOICES = {
+        "strategy": STRATEGIES,
+        "criterion": CRITERIA,
+        "decision_rule": RULES,
+        "covariance": COVARIANCES,
+        "on_no_view": NO_VIEW_ACTIONS,
     }
 
     def start(self) -> None:

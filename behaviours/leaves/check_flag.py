@@ -1,0 +1,33 @@
+"""A condition: does a blackboard flag have the expected value? Lets a tree branch on a leaf's result."""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+from py_trees.ports import BehaviourWithPorts, NoDataAvailable, PortInformation
+
+from behaviours.context import LeafContext
+
+
+class CheckFlag(BehaviourWithPorts):
+    """SUCCESS iff ``value`` equals ``expected``, else FAILURE; never RUNNING.
+
+    Example: branch on the sweep's ``threshold_met`` to treat a best-effort view differently.
+    """
+
+    INPUT_PORTS = {
+        "value": PortInformation(data_type=bool, required=True, description="The flag, usually a blackboard key like {threshold_met}."),
+        "expected": PortInformation(data_type=bool, required=False, default_value=True, description="Value that means SUCCESS."),
+    }
+    OUTPUT_PORTS = {}
+
+    def __init__(self, name: str, *, context: LeafContext | None = None, behaviour_class_name: str | None = None) -> None:
+        super().__init__(name=name, behaviour_class_name=behaviour_class_name)
+
+    def update(self) -> Status:
+        try:
+            value, expected = self.get_input("value"), self.get_input("expected")
+        except NoDataAvailable as exc:
+            self.feedback_message = str(exc)
+            return Status.FAILURE
+        self.feedback_message = f"{value} (expected {expected})"
+        return Status.SUCCESS if value == expected else Status.FAILURE

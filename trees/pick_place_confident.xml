@@ -1,0 +1,34 @@
+<?xml version="1.0"?>
+<!-- The paper's task with decisions made with confidence (beyond the paper):
+     - views judged by the sequential rule (exact interval of D, error rates 5 % each,
+       corrected for repeated looks; indifference zone of a factor sqrt(2) around the
+       threshold), robust covariance (MCD) against yaw flips and outliers;
+     - only the 90 degrees of distinct views of a cuboid are searched, from the nearest face
+       normal or diagonal;
+     - when no view is decided above the threshold, the monitor goes back to the view with
+       the best lower confidence bound; the manipulator then grasps with a wider margin. -->
+<root BTCPP_format="4" main_tree_to_execute="PickPlaceConfident">
+  <BehaviorTree ID="PickPlaceConfident">
+    <Sequence name="pick_place_confident">
+      <DetectTarget name="detect_target" robot="monitor" label="bottle" target="{target}"/>
+      <SweepViewpoints name="find_view" robot="monitor" target="{target}" radius_m="1.0"
+                       strategy="symmetric" step_deg="10" decision_rule="sequential"
+                       n_samples="1000" threshold="1e6" alpha="0.05" beta="0.05" indifference="1.414"
+                       covariance="mcd" on_no_view="best_view"
+                       observation="{observation}" alpha_deg="{alpha_deg}" threshold_met="{threshold_met}"/>
+      <SharePose name="share_pose" robot="manipulator" observation="{observation}"
+                 object="{object}" object_global="{object_global}"/>
+      <Fallback name="grasp_by_confidence">
+        <Sequence name="confident_grasp">
+          <CheckFlag name="view_met_threshold" value="{threshold_met}"/>
+          <GraspShortEdge name="grasp" robot="manipulator" object="{object}" margin_m="0.01"/>
+        </Sequence>
+        <GraspShortEdge name="careful_grasp" robot="manipulator" object="{object}" margin_m="0.02"/>
+      </Fallback>
+      <ChooseFreeSpot name="choose_free_spot" robot="monitor" spots="A;B" radius_m="0.2"
+                      spot="{spot}" spot_position="{spot_position}"/>
+      <PlaceObject name="place_object" robot="manipulator" spot_position="{spot_position}"/>
+      <VerifyPlacement name="verify_placement" robot="monitor" spot="{spot}" spot_position="{spot_position}" label="bottle"/>
+    </Sequence>
+  </BehaviorTree>
+</root>

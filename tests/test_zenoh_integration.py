@@ -2,7 +2,9 @@
 
 import contextlib
 import json
+import shutil
 import signal
+import subprocess
 import time
 
 import pytest
@@ -201,3 +203,34 @@ def test_client_without_credentials_cannot_command_a_robot(tmp_path, procs):
             assert list(other.get("spotter/monitor/cmd/detect", payload=request, timeout=1.0)) == []
         client.close()
     assert "intruder1" not in agent.text()
+
+
+def _make_certificates(folder):
+    """A throwaway CA and a server certificate for 127.0.0.1, made with the openssl CLI."""
+    def ssl(*args):
+        subprocess.run(["openssl", *args], cwd=folder, check=True, capture_output=True, timeout=60)
+
+    ssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out", "ca.pem", "-days", "2", "-subj", "/CN=spotter-test-ca")
+    ssl("req", "-newkey", "rsa:2048", "-nodes", "-keyout", "server.key", "-out", "server.csr", "-subj", "/CN=localhost")
+    (folder / "ext.cnf").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=CA:FALSE\n")
+    ssl("x509", "-req", "-in", "server.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial", "-out", "server.pem", "-days", "2", "-extfile", "ext.cnf")
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command to make test certificates")
+def test_paper_tree_runs_over_tls_and_a_plain_tcp_client_is_refused(tmp_path, procs):
+    _make_certificates(tmp_path)
+    port = free_port()
+    tls = """\
+        tls:
+          root_ca_certificate: ca.pem
+          listen_certificate: server.pem
+          listen_private_key: server.key
+        """
+    site = write_site(tmp_path, port, extra_zenoh=tls)
+    procs.append(start_agent(tmp_path, site, "monitor", "manipulator"))
+    orch = _orchestrator(tmp_path, site, procs)
+    _wait_for_event(tmp_path, "detect_target", "SUCCESS")
+    with pytest.raises(zenoh.ZError, match="Unable to connect"):
+        zenoh.open(client_config(ZenohSettings(router=f"tcp/127.0.0.1:{port}"), connect_timeout_s=1.0))
+    assert orch.wait(60) == 0, orch.text()
+    assert _report(tmp_path)["verified"] is True

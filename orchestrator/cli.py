@@ -65,6 +65,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)")
     r.set_defaults(func=_run)
 
+    pl = sub.add_parser("plot", help="draw the figures of a run record again")
+    pl.add_argument("record", type=Path, help="run record directory (holds report.json)")
+    pl.set_defaults(func=_plot)
+
     a = sub.add_parser("agent", help="serve robots' local drivers on Zenoh")
     a.add_argument("robots", nargs="+", help="robot names from the site file; robots served by one process share one world")
     a.add_argument("--site", type=Path, default=SIM_LAB)
@@ -112,8 +116,32 @@ def _run(args: argparse.Namespace) -> int:
         result = _run_on_zenoh(args, site, kwargs)
     line = f"spotter: {result.outcome} after {result.ticks} ticks"
     print(line + (f": {result.failure_reason}" if result.failure_reason else ""))
-    print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json)")
+    figures = _plots(result.report, result.record_dir)
+    print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{''.join(', ' + f.name for f in figures)})")
     return result.exit_code
+
+
+def _plots(report: dict, record_dir: Path) -> list[Path]:
+    from orchestrator.plots import plot_run
+
+    try:
+        return plot_run(report, record_dir)
+    except Exception as exc:  # a figure is never worth failing a finished run over
+        print(f"spotter: warning: figures not written: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return []
+
+
+def _plot(args: argparse.Namespace) -> int:
+    import json
+
+    path = args.record / "report.json"
+    try:
+        report = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise UserError(str(path), "", f"cannot read a run report: {exc}") from None
+    for figure in _plots(report, args.record):
+        print(figure)
+    return 0
 
 
 def _run_on_zenoh(args: argparse.Namespace, site: Site, kwargs: dict):

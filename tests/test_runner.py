@@ -126,3 +126,18 @@ def test_events_keep_a_failure_that_was_reset_within_the_same_tick(tmp_path):
     assert result.outcome == "SUCCESS"
     flag = [e["status"] for e in _events(result) if e["type"] == "status" and e["node"].endswith("view_met_threshold")]
     assert "FAILURE" in flag
+
+
+def test_cli_run_draws_d_by_view_and_plot_redraws_it(tmp_path, capsys):
+    rec = tmp_path / "rec"
+    assert main(["run", str(PAPER_TREE), "--stub", "--rate", "0", "--quiet", "--record", str(rec)]) == 0
+    figure = rec / "d_by_view.png"
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    figure.unlink()
+    assert main(["plot", str(rec)]) == 0
+    assert figure.exists()
+
+
+def test_plot_of_a_missing_record_exits_2_naming_the_file(tmp_path, capsys):
+    assert main(["plot", str(tmp_path / "nope")]) == 2
+    assert f"{tmp_path / 'nope' / 'report.json'}: cannot read a run report" in capsys.readouterr().err

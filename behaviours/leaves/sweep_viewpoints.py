@@ -226,6 +226,10 @@ class SweepViewpoints(RobotLeaf):
             "e_optimality": c.e_optimality,
             "criterion_value": c.value(self.policy.criterion),
             "above_threshold": verdict.above,
+            # Five-number summaries of the canonical samples, for box plots against ground truth.
+            "dims_percentiles_m": {
+                name: np.percentile(verdict.samples_m[:, i], [0, 25, 50, 75, 100]).tolist() for i, name in enumerate(("L1", "L2", "L3"))
+            },
         })
         self._report()
 

@@ -48,12 +48,15 @@ class LeafContext:
         roles: robot name -> 'monitor' | 'manipulator'.
         spots: placement spot name -> centre in the global frame.
         report: the run's report sections.
+        arms: robot name -> arm description (``model``, ``mount`` with x_m, y_m, z_m), for
+            leaves that plan reachable grasps.
     """
 
     drivers: Mapping[str, Any]
     roles: Mapping[str, str]
     spots: Mapping[str, Vector3] = field(default_factory=dict)
     report: RunReport = field(default_factory=RunReport)
+    arms: Mapping[str, Any] = field(default_factory=dict)
 
     def driver(self, robot: str, role: str) -> Any:
         """The driver of ``robot``, checked to have ``role``.

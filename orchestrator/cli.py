@@ -95,7 +95,7 @@ def _show(args: argparse.Namespace) -> int:
 
 def _offline_context(site: Site) -> LeafContext:
     # Leaves only touch drivers in setup(), which validate and show never call.
-    return LeafContext(drivers={}, roles=site.roles(), spots=site.spots())
+    return LeafContext(drivers={}, roles=site.roles(), spots=site.spots(), arms=site.arms())
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -82,7 +82,7 @@ def run_tree(
     Raises:
         UserError: a problem in the tree file (before anything runs or is recorded).
     """
-    context = LeafContext(drivers=drivers, roles=site.roles(), spots=site.spots())
+    context = LeafContext(drivers=drivers, roles=site.roles(), spots=site.spots(), arms=site.arms())
     root = load_tree(tree_path, site, context)
     record_dir.mkdir(parents=True, exist_ok=True)
     events = EventLog(record_dir / "events.jsonl")

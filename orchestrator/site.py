@@ -34,6 +34,13 @@ class PoseConfig(_Strict):
         return Pose(frame_id=frame_id, **self.model_dump())
 
 
+class ArmConfig(_Strict):
+    """The manipulator's arm: its model (for inverse kinematics) and where it sits on the base."""
+
+    model: Literal["amir740"] = "amir740"
+    mount: PoseConfig = Field(default_factory=PoseConfig, description="Arm base frame in the robot base frame.")
+
+
 class RobotConfig(_Strict):
     """One robot of the site."""
 
@@ -41,6 +48,7 @@ class RobotConfig(_Strict):
     camera_to_base: PoseConfig | None = Field(None, description="Monitor only: camera pose in the base frame (T_cm).")
     start_pose: PoseConfig | None = Field(None, description="Simulation only: initial base pose, global frame.")
     gripper_max_opening_m: float | None = Field(None, gt=0, description="Manipulator only: gripper opening, metres.")
+    arm: ArmConfig | None = Field(None, description="Manipulator only: arm model and mount, for reachable base poses.")
 
 
 class SpotConfig(_Strict):
@@ -70,6 +78,9 @@ class Site(_Strict):
 
     def roles(self) -> dict[str, str]:
         return {name: r.role for name, r in self.robots.items()}
+
+    def arms(self) -> dict[str, ArmConfig]:
+        return {name: r.arm for name, r in self.robots.items() if r.arm is not None}
 
     def spots(self) -> dict[str, Vector3]:
         return {n: Vector3(frame_id=self.frame_id, **s.model_dump()) for n, s in self.placement_spots.items()}

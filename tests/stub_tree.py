@@ -22,7 +22,7 @@ class TickedTree:
     def __init__(self, world: StubWorld, tree_file: Path = PAPER_TREE) -> None:
         self.world = world
         self.site = load_site(SIM_LAB)
-        self.context = LeafContext(drivers=world.drivers(), roles=self.site.roles(), spots=self.site.spots())
+        self.context = LeafContext(drivers=world.drivers(), roles=self.site.roles(), spots=self.site.spots(), arms=self.site.arms())
         self.root = load_tree(tree_file, self.site, self.context)
         self.tree = py_trees.trees.BehaviourTree(self.root)
         self.tree.add_visitor(_Seen(self))

@@ -135,3 +135,28 @@ def test_preemption_terminates_the_sweep_and_cancels_its_driver_handle():
     assert sweep.status is Status.INVALID
     assert move.cancelled
     assert sweep.feedback_message == "cancelled during moving to 0 deg"
+
+
+def test_grasp_base_pose_puts_the_object_on_the_arms_radial_line_within_reach():
+    t = _tree(d_profile={0: 1e8})
+    for _ in range(200):
+        t.tick()
+        if t.status("grasp_short_edge") is Status.SUCCESS:
+            break
+    assert t.status("grasp_short_edge") is Status.SUCCESS
+    pose = t.world.manipulator.pose
+    dx, dy = 0.0 - pose.x_m, 1.5 - pose.y_m  # the bottle, global frame
+    c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+    x_base, y_base = c * dx + s * dy, -s * dx + c * dy
+    assert abs(x_base) < 0.005  # on the arm's zero direction (+y of the base)
+    assert 0.15 < y_base < 0.6
+
+
+def test_grasp_out_of_the_arms_reach_is_refused_with_the_reason():
+    high = StubObject("bottle", 0.0, 1.5, 1.6, 0.06, 0.06, 0.2)  # 1.3 m above the arm base
+    t = _tree(objects=[high], d_profile={0: 1e8})
+    start = t.world.manipulator.pose
+    assert t.run() is Status.FAILURE
+    grasp = t.leaf("grasp_short_edge")
+    assert grasp.feedback_message.startswith("grasp refused: unreachable for the amir740 arm:")
+    assert t.world.manipulator.pose == start

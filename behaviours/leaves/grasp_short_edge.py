@@ -7,7 +7,7 @@ from py_trees.ports import PortInformation
 
 from behaviours.grasp_planning import GraspRefused, plan_short_edge_grasp
 from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
-from drivers import frames
+from drivers import amir740_kinematics, frames
 from drivers.messages import CuboidEstimate, GraspCommand, Pose, wrap_angle
 
 
@@ -18,6 +18,11 @@ class GraspShortEdge(RobotLeaf):
     robot in the global frame; after the base arrives the object is re-expressed in the new
     base frame (from the localised poses) for the grasp command. Refuses, without moving,
     when the short edge plus ``margin_m`` exceeds ``max_opening_m``.
+
+    Where the site describes the robot's arm (``robots.<name>.arm``), the base pose comes from
+    the arm's inverse kinematics: the object on the arm's radial line at a reachable
+    distance (``standoff_m`` is then unused), and an unreachable grasp is refused with the
+    reason. Otherwise the base stands ``standoff_m`` from the object, facing it.
     """
 
     ROLE = "manipulator"
@@ -49,7 +54,7 @@ class GraspShortEdge(RobotLeaf):
         self.object = obj
         self.pose_at_plan = self.driver.robot_pose()
         T_aG = frames.matrix_from_pose(self.pose_at_plan)
-        target_local = frames.planar_pose(base_frame, self.plan.base_x_m, self.plan.base_y_m, self.plan.base_yaw_rad)
+        target_local = self._base_target(obj, base_frame)
         target = frames.pose_from_matrix(T_aG @ frames.matrix_from_pose(target_local), self.pose_at_plan.frame_id)
         self.context.report.set("grasp", {
             "closing_width_m": self.plan.closing_width_m,
@@ -59,6 +64,20 @@ class GraspShortEdge(RobotLeaf):
             "succeeded": False,
         })
         self.send("moving to grasp pose", self.driver.move_base(target))
+
+    def _base_target(self, obj: CuboidEstimate, base_frame: str) -> Pose:
+        arm = self.context.arms.get(self.get_input("robot"))
+        if arm is None:
+            return frames.planar_pose(base_frame, self.plan.base_x_m, self.plan.base_y_m, self.plan.base_yaw_rad)
+        try:
+            pose = amir740_kinematics.base_pose_for_grasp(
+                (obj.centre.x_m, obj.centre.y_m), self.plan.approach_yaw_rad, obj.centre.z_m,
+                arm_mount_xy_m=(arm.mount.x_m, arm.mount.y_m), arm_mount_height_m=arm.mount.z_m,
+            )
+        except amir740_kinematics.UnreachableError as exc:
+            self.context.report.set("grasp", {"refused": f"unreachable: {exc.reason}"})
+            raise LeafFailure(f"grasp refused: unreachable for the {arm.model} arm: {exc.reason}") from None
+        return pose.as_pose(base_frame)
 
     def step(self) -> Status:
         result = self.poll()

@@ -17,6 +17,14 @@ Fault injection (set from the test thread at any time):
 * :meth:`PtyFirmware.disconnect`: close the master fd, as if the cable were pulled; the
   firmware halts its motion like a controller that lost its host.
 
+Gripper contact (arm only): ``gripper_obstacle_m`` is an optional callback given the six
+current channel angles (J1..J5, gripper; radians) that returns the width (metres) of an object
+straddled by the fingers at that pose, or None. While the gripper closes onto such an object
+the channel stops at the angle whose opening (:class:`drivers.gripper.LinearGripper`) equals
+that width, so jointSensor reports the held opening. The stand-in knows nothing of the world:
+the simulation wires the callback (tool pose = FK of J1..J5, the arm mount and the base pose
+-> is an object between the fingers, and how wide is it across the closing axis?).
+
 Threads stop cleanly: :meth:`PtyFirmware.stop` sets an event and joins with a timeout
 (raising if the thread will not stop); use the stand-ins as context managers.
 """
@@ -29,12 +37,14 @@ import select
 import threading
 import time
 import tty
+from collections.abc import Callable
 
 import numpy as np
 
 from drivers import arm_link
 from drivers import base_link as bl
 from drivers import rosserial as rs
+from drivers.gripper import LinearGripper
 
 ARM_HOME_RAD = (0.0, 1.4, -2.6, 1.0, 0.0, 0.0)
 """A folded, in-limit start pose for the simulated arm (J1..J5, gripper), radians."""
@@ -193,6 +203,8 @@ class ArmSnapshot:
     missed_commands: int
     last_command: rs.JointCmd | None
     time_s: float
+    gripper_contact_m: float | None = None
+    """Width of the object the closing fingers last stopped on, metres; None before any contact."""
 
     @property
     def moving(self) -> bool:
@@ -208,6 +220,12 @@ class ArmFirmware(PtyFirmware):
     ``sync_period_s``, and halts the arm if it hears nothing valid from the host for
     ``host_timeout_s`` (all firmware seconds). Each channel moves toward its commanded
     angle at its commanded speed (capped at the channel's limit); speed 0 holds.
+
+    Args:
+        gripper_obstacle_m: Optional contact callback (see the module docstring): six channel
+            angles (radians) -> width in metres of the object between the fingers, or None.
+        gripper: Opening model used to turn that width into the channel angle where the
+            fingers stop.
     """
 
     SENSOR_ID = rs.FIRST_USER_TOPIC_ID
@@ -224,8 +242,13 @@ class ArmFirmware(PtyFirmware):
         time_scale: float = 1.0,
         poll_s: float = 0.002,
         seed: int = 0,
+        gripper_obstacle_m: Callable[[np.ndarray], float | None] | None = None,
+        gripper: LinearGripper = LinearGripper(),
     ) -> None:
         super().__init__(time_scale=time_scale, poll_s=poll_s, seed=seed)
+        self.gripper_obstacle_m = gripper_obstacle_m
+        self.gripper = gripper
+        self._contact_m: float | None = None
         self.publish_period_s = publish_period_s
         self.sync_period_s = sync_period_s
         self.host_timeout_s = host_timeout_s
@@ -256,6 +279,7 @@ class ArmFirmware(PtyFirmware):
                 missed_commands=self._missed,
                 last_command=self._last_cmd,
                 time_s=self.clock.now_s(),
+                gripper_contact_m=self._contact_m,
             )
 
     def _on_start(self, now_s: float) -> None:
@@ -320,6 +344,7 @@ class ArmFirmware(PtyFirmware):
         if dt > 0:
             error = self._target - self._angles
             move = np.clip(error, -self._speed * dt, self._speed * dt)
+            move[5] = self._gripper_contact_limit(move[5])
             self._angles = self._angles + move
             self._velocity = move / dt
         if not self._configured:
@@ -334,6 +359,24 @@ class ArmFirmware(PtyFirmware):
         if now_s >= self._next_sync_s:
             self._next_sync_s = now_s + self.sync_period_s
             self._send(rs.encode_frame(topic_id=rs.ID_TIME, payload=rs.serialize_time(secs=0, nsecs=0)))
+
+    def _gripper_contact_limit(self, gripper_move_rad: float) -> float:
+        """Shorten a closing gripper step so the fingers stop on a straddled object."""
+        closing = (gripper_move_rad != 0.0) and (gripper_move_rad > 0.0) == (self.gripper.closed_rad > self.gripper.open_rad)
+        if self.gripper_obstacle_m is None or not closing:
+            return gripper_move_rad
+        width_m = self.gripper_obstacle_m(self._angles.copy())
+        if width_m is None:
+            return gripper_move_rad
+        now = float(self._angles[5])
+        stop_at = self.gripper.angle_rad(width_m)
+        if self.gripper.opening_m(now) < width_m - 1e-9:
+            return gripper_move_rad  # already narrower than the object: it is not between the fingers
+        # Fingers may close up to the contact angle and no further (they press; the servo stalls).
+        if abs(now + gripper_move_rad - self.gripper.open_rad) > abs(stop_at - self.gripper.open_rad):
+            self._contact_m = float(width_m)
+            return stop_at - now
+        return gripper_move_rad
 
     def _on_disconnect(self, now_s: float) -> None:
         self._configured = False

@@ -12,9 +12,9 @@ robots:
   manipulator:
     role: manipulator
     gripper_max_opening_m: 0.09
-    # Vstone AMIR 740 five-axis arm; its base frame 0.30 m above the floor at the robot's centre.
+    # Vstone AMIR 740 five-axis arm; its base frame 0.10 m above the floor at the robot centre,
     # Grasp base poses come from its inverse kinematics (object on the arm's radial line).
-    arm: {model: amir740, mount: {x_m: 0.0, y_m: 0.0, z_m: 0.30}}
+    arm: {model: amir740, mount: {x_m: 0.0, y_m: 0.0, z_m: 0.10}}
     start_pose: {x_m: 0.0, y_m: 0.0, yaw_rad: 1.5707963}
 placement_spots:
   A: {x_m: 1.2, y_m: 0.0, z_m: 0.25}

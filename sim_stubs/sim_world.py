@@ -117,15 +117,26 @@ class WorldState:
             obj.held_by = robot
             return GripResult(width_m=width, object=obj.name)
 
-    def release(self, robot: str, *, base_centre_m: tuple[float, float, float]) -> str | None:
-        """Put down what ``robot`` holds with its base centre at ``base_centre_m``; its name."""
+    def release(self, robot: str, *, centre_m: tuple[float, float, float], support_z_m: float | None = None) -> str | None:
+        """Open the fingers of ``robot`` with the held object's centre at ``centre_m``; its name.
+
+        The object drops onto ``support_z_m`` (the surface under it, metres) when given, else
+        it stays where it was released.
+        """
         with self._lock:
             for o in self._objects.values():
                 if o.held_by == robot:
-                    o.x_m, o.y_m, o.z_m = base_centre_m[0], base_centre_m[1], base_centre_m[2] + o.height_m / 2
+                    z = centre_m[2] if support_z_m is None else support_z_m + o.height_m / 2
+                    o.x_m, o.y_m, o.z_m = centre_m[0], centre_m[1], z
                     o.held_by = None
                     return o.name
         return None
+
+    def held_by(self, robot: str) -> SimObject | None:
+        """The object ``robot`` holds, if any."""
+        with self._lock:
+            held = [o for o in self._objects.values() if o.held_by == robot]
+            return held[0].model_copy() if held else None
 
     def object(self, name: str) -> SimObject:
         with self._lock:

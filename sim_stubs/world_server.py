@@ -29,7 +29,8 @@ class GripRequest(BaseModel):
 
 class ReleaseRequest(BaseModel):
     robot: str
-    base_centre_m: tuple[float, float, float]
+    centre_m: tuple[float, float, float]
+    support_z_m: float | None = None
 
 
 def world_keys(prefix: str) -> dict[str, str]:
@@ -76,7 +77,7 @@ class WorldServer:
             except ValueError as exc:
                 query.reply_err(json.dumps({"error": str(exc)}))
                 return
-            query.reply(query.key_expr, json.dumps({"object": self.world.release(req.robot, base_centre_m=req.base_centre_m)}))
+            query.reply(query.key_expr, json.dumps({"object": self.world.release(req.robot, centre_m=req.centre_m, support_z_m=req.support_z_m)}))
 
     def _on_pose(self, sample: zenoh.Sample) -> None:
         robot = str(sample.key_expr).split("/")[-2]

@@ -39,7 +39,7 @@ def test_box_too_long_across_the_fingers_is_not_held_but_fits_the_other_way():
 def test_release_puts_the_held_object_down_at_the_target():
     w = _world()
     w.grip("manipulator", tool_m=(0.0, 1.5, 0.35), closing_axis=(0.0, 1.0, 0.0), opening_m=0.09)
-    assert w.release("manipulator", base_centre_m=(1.2, 0.8, 0.25)) == "bottle1"
+    assert w.release("manipulator", centre_m=(1.2, 0.8, 0.36), support_z_m=0.25) == "bottle1"
     o = w.object("bottle1")
     assert (o.x_m, o.y_m, o.z_m, o.held_by) == (1.2, 0.8, pytest.approx(0.25 + 0.1025), None)
 

@@ -106,7 +106,7 @@ def paper_lab_scenario(**overrides) -> StubScenario:
         ],
         monitor_start=Pose(frame_id="map", x_m=0.0, y_m=2.7, yaw_rad=-math.pi / 2),
         manipulator_start=Pose(frame_id="map", x_m=0.0, y_m=0.0, yaw_rad=math.pi / 2),
-        camera_to_base=Pose(frame_id="monitor/base", x_m=0.1, z_m=0.45, roll_rad=-math.pi / 2, yaw_rad=-math.pi / 2),
+        camera_to_base=Pose(frame_id="monitor/base", x_m=0.1, z_m=0.60, roll_rad=-math.radians(110), yaw_rad=-math.pi / 2),
         d_profile={0: 2.0e4, 10: 3.0e4, 20: 8.0e4, 30: 1.5e5, 40: 8.2e3, 50: 2.0e5, 60: 4.0e5, 70: 3.0e6, 80: 5.0e5, 90: 3.9e5},
     )
     for key, value in overrides.items():

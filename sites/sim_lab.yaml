@@ -5,9 +5,10 @@ frame_id: map
 robots:
   monitor:
     role: monitor
-    # Camera optical frame (z forward, x right, y down) looking along the base's +x,
-    # 10 cm ahead of the base origin and 45 cm above the floor.
-    camera_to_base: {x_m: 0.10, y_m: 0.0, z_m: 0.45, roll_rad: -1.5707963, pitch_rad: 0.0, yaw_rad: -1.5707963}
+    # Camera optical frame (z forward, x right, y down) looking along the base's +x and pitched
+    # 20 deg down, 10 cm ahead of the base origin and 60 cm above the floor, so that table tops
+    # (0.25 m) are seen well inside the depth sensor's grazing-angle limit.
+    camera_to_base: {x_m: 0.10, y_m: 0.0, z_m: 0.60, roll_rad: -1.9198622, pitch_rad: 0.0, yaw_rad: -1.5707963}
     start_pose: {x_m: 0.0, y_m: 2.7, yaw_rad: -1.5707963}
   manipulator:
     role: manipulator

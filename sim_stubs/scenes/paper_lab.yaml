@@ -1,6 +1,6 @@
 # The paper's third experiment (Kameyama et al. 2025, §5.3) as a rendered scene.
 # Matches sites/sim_lab.yaml: global frame 'map', spots A (1.2, 0.0, 0.25) and B (1.2, 0.8, 0.25),
-# monitor camera 0.10 m ahead of and 0.45 m above its base, looking along the base's +x.
+# monitor camera 0.10 m ahead of and 0.60 m above its base, looking along the base's +x, 20 deg down.
 # Metres and radians throughout; colours are BGR.
 name: paper_lab
 frame_id: map
@@ -38,7 +38,7 @@ camera:
   subpixel_px: 0.08
   baseline_m: 0.05
   depth_unit_m: 0.001
-  # 82 deg: the monitor's level camera 0.2 m above the table top still sees the top to ~1.4 m.
+  # Beyond 82 deg from the surface normal the stereo matcher returns no depth.
   grazing_hole_rad: 1.4312
   edge_dropout_prob: 0.3
   flying_pixel_prob: 0.2

@@ -104,6 +104,7 @@ class LocalManipulatorDriver:
         move_timeout_factor: float = 2.0,
         gripper_settle_s: float = 0.1,
         state_timeout_s: float = 0.5,
+        keepalive_period_s: float | None = 0.25,
     ) -> None:
         if gripper is None:
             gripper = LinearGripper(max_opening_m=max_opening_m)
@@ -131,6 +132,28 @@ class LocalManipulatorDriver:
         self._held: _Held | None = None
         self._stop_latched = False
         self._q: np.ndarray | None = None  # last measured channel angles, radians
+        self._closed = threading.Event()
+        self._keepalive: threading.Thread | None = None
+        if keepalive_period_s is not None:
+            self._keepalive = threading.Thread(target=self._keep_alive, args=(keepalive_period_s,), name=f"{name}-arm-keepalive", daemon=True)
+            self._keepalive.start()
+
+    def close(self) -> None:
+        """Stop the keep-alive thread (the links stay open; their owner closes them)."""
+        self._closed.set()
+        if self._keepalive is not None:
+            self._keepalive.join(timeout=2.0)
+
+    def _keep_alive(self, period_s: float) -> None:
+        # Firmware drops a silent host; between commands, service the link so it never is.
+        while not self._closed.wait(period_s):
+            if self._arm_lock.acquire(blocking=False):
+                try:
+                    self.arm.spin(duration_s=0.0)
+                except ArmLinkError:
+                    pass  # the next command reconnects and reports the error if it persists
+                finally:
+                    self._arm_lock.release()
 
     # ------------------------------------------------------------------ RobotDriver
     @property
@@ -296,6 +319,10 @@ class LocalManipulatorDriver:
         def run(h: ThreadHandle) -> Any:
             arm = _CancellableArm(self.arm, lambda: h.cancelled)
             with self._arm_lock:
+                if self.arm.stopped:
+                    # A new command is the orchestrator deciding to move again: the stop that
+                    # ended the previous one (stop() or a fault) has done its job.
+                    self.clear_arm_stop()
                 try:
                     return work(h, arm)
                 except _Cancelled:

@@ -56,11 +56,13 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--site", type=Path, help="site file of real robots")
     world = r.add_mutually_exclusive_group()
     world.add_argument("--stub", action="store_true", help="scripted stub world (no robots, no perception)")
-    world.add_argument("--sim", action="store_true", help="embedded simulation")
+    world.add_argument("--sim", action="store_true", help="embedded simulation: world and agents started as processes")
     r.add_argument("--record", type=Path, help="run record directory (default: runs/<timestamp>/)")
     r.add_argument("--rate", type=float, default=20.0, help="tick rate in Hz (0: as fast as possible; default 20)")
     r.add_argument("--timeout", type=float, help="give up after this many seconds")
     r.add_argument("--seed", type=int, default=0, help="seed of the stub or simulated world")
+    r.add_argument("--scene", type=Path, default=None, help="--sim: scene file (default: the paper's lab)")
+    r.add_argument("--time-scale", type=float, default=10.0, help="--sim: simulated seconds per wall second")
     r.add_argument("--quiet", action="store_true", help="print only the outcome")
     r.add_argument("--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)")
     r.set_defaults(func=_run)
@@ -70,13 +72,58 @@ def _parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=_plot)
 
     a = sub.add_parser("agent", help="serve robots' local drivers on Zenoh")
-    a.add_argument("robots", nargs="+", help="robot names from the site file; robots served by one process share one world")
+    a.add_argument("robots", nargs="+", help="robot names from the site file; stub robots served by one process share one world")
     a.add_argument("--site", type=Path, default=SIM_LAB)
-    a.add_argument("--stub", action="store_true", help="serve the scripted stub world's drivers")
-    a.add_argument("--seed", type=int, default=0)
+    kind = a.add_mutually_exclusive_group()
+    kind.add_argument("--stub", action="store_true", help="serve the scripted stub world's drivers")
+    kind.add_argument("--sim", action="store_true", help="serve production drivers over simulated hardware (needs `spotter sim-world`)")
+    _sim_options(a)
     a.add_argument("--stub-move-polls", type=int, default=2, help="polls (at 50 Hz) a stub motion takes")
-    a.set_defaults(func=_agent)
+    a.set_defaults(func=lambda args: _lazy("serve_agents")(args))
+
+    w = sub.add_parser("sim-world", help="serve the simulated world (started by `spotter sim`)")
+    w.add_argument("--site", type=Path, default=SIM_LAB)
+    _sim_options(w)
+    w.set_defaults(func=lambda args: _lazy("serve_world")(args))
+
+    sm = sub.add_parser("sim", help="start the simulated world and an agent per robot, until Ctrl-C")
+    sm.add_argument("--site", type=Path, default=SIM_LAB)
+    _sim_options(sm)
+    sm.add_argument("--logs", type=Path, default=Path("runs") / "sim-logs", help="where the processes' output goes")
+    sm.set_defaults(func=_sim)
     return p
+
+
+def _sim_options(p: argparse.ArgumentParser) -> None:
+    from orchestrator.sim_launch import DEFAULT_SCENE
+
+    p.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="scene file (default: the paper's lab)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the world (render noise, localisation error)")
+    p.add_argument("--time-scale", type=float, default=10.0, help="simulated seconds per wall second (1: real time)")
+
+
+def _lazy(name: str):
+    from orchestrator import agent_process
+
+    return getattr(agent_process, name)
+
+
+def _sim(args: argparse.Namespace) -> int:
+    from orchestrator.sim_launch import SimProcesses
+
+    site = load_site(args.site)
+    procs = SimProcesses(site=args.site, scene=args.scene, robots=list(site.robots), seed=args.seed, log_dir=args.logs, time_scale=args.time_scale)
+    with procs:
+        print(f"spotter sim: world and agents ({', '.join(site.robots)}) started; they connect to {site.zenoh.router} when an orchestrator runs "
+              f"(`spotter run TREE --site {args.site}`). Logs in {args.logs}/. Ctrl-C stops.", flush=True)
+        try:
+            while all(p.poll() is None for _, p, _ in procs.procs):
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            return 0
+    dead = [name for name, p, _ in procs.procs if p.poll() is not None]
+    print(f"spotter sim: {', '.join(dead)} exited; see {args.logs}/", file=sys.stderr)
+    return 1
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -99,16 +146,14 @@ def _offline_context(site: Site) -> LeafContext:
 
 
 def _run(args: argparse.Namespace) -> int:
-    if args.sim:
-        raise UserError("--sim", "", "the embedded simulation is not built yet; use --stub for the scripted stub world")
-    if args.site is None and not args.stub:
-        raise UserError("--site", "", "give a site file of robots, or --stub for the scripted stub world")
+    if args.site is None and not (args.stub or args.sim):
+        raise UserError("--site", "", "give a site file of robots, or --sim / --stub for the simulated or scripted world")
     site = load_site(args.site or SIM_LAB)
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     # Check the tree before opening any session, so file mistakes exit 2 at once.
     load_tree(args.tree, site, _offline_context(site))
     kwargs = dict(site=site, record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=None if args.quiet else _Printer())
-    if args.stub:
+    if args.stub and not args.sim:
         if not args.quiet:
             print(f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, seed {args.seed}); record in {record}/")
         result = run_tree(args.tree, drivers=_stub_drivers(site, args.seed), extra_report={"mode": "stub", "seed": args.seed}, **kwargs)
@@ -145,57 +190,58 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _run_on_zenoh(args: argparse.Namespace, site: Site, kwargs: dict):
+    from contextlib import nullcontext
+
     from drivers.zenoh_client import RobotUnavailable
     from drivers.zenoh_fleet import ZenohFleet
+    from orchestrator.sim_launch import DEFAULT_SCENE, SimProcesses
 
     z = site.zenoh
+    site_path = args.site or SIM_LAB
+    scene = args.scene or DEFAULT_SCENE
+    extra = {"mode": "zenoh", "router": z.router}
+    if args.sim:
+        extra = {"mode": "sim", "router": z.router, "seed": args.seed, "scene": str(scene), "time_scale": args.time_scale,
+                 "detectors": {n: r.perception.detector for n, r in site.robots.items() if r.role == "monitor"}}
     if not args.quiet:
-        print(f"spotter: running {args.tree} on robots over Zenoh (router {z.router}, prefix {z.prefix}); record in {kwargs['record_dir']}/")
+        where = f"the SIMULATION of {scene.name} (seed {args.seed}, {args.time_scale:g}x real time)" if args.sim else "robots"
+        print(f"spotter: running {args.tree} on {where} over Zenoh (router {z.router}); record in {kwargs['record_dir']}/")
     with ZenohFleet(z, site.roles(), site.command_timeouts_s) as fleet:
-        try:
-            fleet.connect(args.connect_timeout)
-        except RobotUnavailable as exc:
-            raise UserError(str(args.site), "robots", f"{exc} (is `spotter agent` running and pointed at {z.router}?)") from None
-        return run_tree(args.tree, drivers=fleet.clients, health_check=fleet.health, extra_report={"mode": "zenoh", "router": z.router}, **kwargs)
+        sim = SimProcesses(site=site_path, scene=scene, robots=list(site.robots), seed=args.seed, log_dir=kwargs["record_dir"], time_scale=args.time_scale) if args.sim else nullcontext()
+        with sim:
+            if args.sim:
+                sim.wait_ready(args.connect_timeout)
+            try:
+                fleet.connect(args.connect_timeout)
+            except RobotUnavailable as exc:
+                raise UserError(str(site_path), "robots", f"{exc} (is `spotter agent` running and pointed at {z.router}?)") from None
+            result = run_tree(args.tree, drivers=fleet.clients, health_check=fleet.health, extra_report=extra, **kwargs)
+    if args.sim:
+        _add_ground_truth(result, scene)
+    return result
 
 
-def _agent(args: argparse.Namespace) -> int:
-    import logging
-    import signal
-    import threading
+def _add_ground_truth(result, scene_path: Path) -> None:
+    """The simulated target's true dimensions and centre, for the error plots and the note."""
+    import math
 
-    import zenoh
+    from orchestrator.run_record import write_report
+    from sim_stubs.scene import load_scene
 
-    from drivers.zenoh_agent import RobotAgent
-    from drivers.zenoh_config import client_config
-    from sim_stubs.stub_world import StubDelays, StubWorld, paper_lab_scenario
-
-    site = load_site(args.site)
-    for name in args.robots:
-        if name not in site.robots:
-            raise UserError(str(args.site), "robots", f"no robot '{name}' (robots: {', '.join(sorted(site.robots))})")
-    if not args.stub:
-        raise UserError("--stub", "", "hardware and simulated local drivers are not wired to the agent yet; use --stub")
-    z = site.zenoh
-    creds = z.auth.robots.get(args.robots[0]) if z.auth else None
-    world = StubWorld(paper_lab_scenario(seed=args.seed, delays=StubDelays(move=args.stub_move_polls)))
-    local = {"monitor": world.monitor, "manipulator": world.manipulator}
-    logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="%(asctime)s %(message)s")
-    done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: done.set())
-    signal.signal(signal.SIGINT, lambda *_: done.set())
-    with zenoh.open(client_config(z, creds)) as session:
-        agents = [
-            RobotAgent(session, prefix=z.prefix, name=n, role=site.robots[n].role, driver=local[site.robots[n].role], state_rate_hz=z.state_rate_hz)
-            for n in args.robots
-        ]
-        for agent in agents:
-            agent.start()
-        print(f"spotter agent: serving {', '.join(args.robots)} (stub world, seed {args.seed}) via {z.router}", flush=True)
-        done.wait()
-        for agent in agents:
-            agent.close()
-    return 0
+    target = result.report.get("target")
+    if not target:
+        return
+    scene = load_scene(scene_path)
+    cx, cy = target["centre_global_m"][:2]
+    same = [(c, s) for c, s in zip(scene.objects, scene.initial_states()) if c.label == target["label"]]
+    if not same:
+        return
+    c, s = min(same, key=lambda cs: math.hypot(cs[1].x_m - cx, cs[1].y_m - cy))
+    result.report["ground_truth"] = {
+        "object": c.name, "label": c.label, "dims_m": [max(c.length_m, c.width_m), min(c.length_m, c.width_m), c.height_m],
+        "centre_m": [s.x_m, s.y_m, s.z_m], "yaw_rad": s.yaw_rad,
+    }
+    write_report(result.record_dir / "report.json", result.report)
 
 
 def _stub_drivers(site: Site, seed: int) -> dict[str, object]:

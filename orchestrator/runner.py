@@ -43,6 +43,11 @@ class RunResult:
         return {"SUCCESS": EXIT_SUCCESS, "INTERRUPTED": EXIT_INTERRUPTED}.get(self.outcome, EXIT_FAILURE)
 
 
+def site_blackboard(site: Site) -> dict[str, Any]:
+    """Site facts a tree can read by key, e.g. ``threshold="{d_threshold_cm6}"``."""
+    return {"/d_threshold_cm6": site.calibration.d_threshold_cm6}
+
+
 def failure_reasons(root: py_trees.behaviour.Behaviour) -> str:
     """The feedback of every failed leaf, in tree order: 'leaf: reason; ...'."""
     parts = [
@@ -84,6 +89,8 @@ def run_tree(
     """
     context = LeafContext(drivers=drivers, roles=site.roles(), spots=site.spots(), arms=site.arms())
     root = load_tree(tree_path, site, context)
+    for key, value in site_blackboard(site).items():
+        py_trees.blackboard.Blackboard.set(key, value)
     record_dir.mkdir(parents=True, exist_ok=True)
     events = EventLog(record_dir / "events.jsonl")
     tree = py_trees.trees.BehaviourTree(root)

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from drivers.messages import Pose, Vector3
 from drivers.zenoh_config import ZenohSettings
@@ -41,6 +41,26 @@ class ArmConfig(_Strict):
     mount: PoseConfig = Field(default_factory=PoseConfig, description="Arm base frame in the robot base frame.")
 
 
+class PerceptionConfig(_Strict):
+    """How the monitor sees: detector and cuboid method (drivers/perception).
+
+    ``labels`` is the simulation's detector that reads the render's object ids; ``tabletop``
+    the class-agnostic depth-cluster detector; ``yolo`` an ONNX model at ``model_path`` with
+    class names from its metadata or ``class_names``.
+    """
+
+    detector: Literal["labels", "tabletop", "yolo"] = "labels"
+    cuboid_method: Literal["depth", "monocular"] = "depth"
+    model_path: Path | None = None
+    class_names: list[str] | None = None
+
+    @model_validator(mode="after")
+    def _model_for_yolo(self) -> PerceptionConfig:
+        if self.detector == "yolo" and self.model_path is None:
+            raise ValueError("detector 'yolo' needs model_path (an ONNX file; no weights are downloaded)")
+        return self
+
+
 class RobotConfig(_Strict):
     """One robot of the site."""
 
@@ -49,6 +69,7 @@ class RobotConfig(_Strict):
     start_pose: PoseConfig | None = Field(None, description="Simulation only: initial base pose, global frame.")
     gripper_max_opening_m: float | None = Field(None, gt=0, description="Manipulator only: gripper opening, metres.")
     arm: ArmConfig | None = Field(None, description="Manipulator only: arm model and mount, for reachable base poses.")
+    perception: PerceptionConfig = Field(default_factory=PerceptionConfig, description="Monitor only: detector and cuboid method.")
 
 
 class SpotConfig(_Strict):

@@ -70,6 +70,7 @@ class SimManipulator:
     def close(self) -> None:
         self._stop.set()
         self._reporter.join(timeout=2.0)
+        self.driver.close()
         for link in (self.arm_link, self.base_link):
             link.close()
         for fw in (self.arm_fw, self.base_fw):

@@ -74,7 +74,8 @@ class StubScenario:
         d_profile: view angle (deg, from the monitor's initial bearing to the target) -> D in cm^-6;
             a view gets the value of the nearest listed angle.
         default_d: D for views when ``d_profile`` is empty, cm^-6.
-        grasp_failure: when set, every grasp fails with this reason.
+        grasp_failure: when set, grasps fail with this reason.
+        grasp_failure_times: how many grasps fail that way (None: all of them).
         delays: polls per command.
         seed: RNG seed for the shape samples.
     """
@@ -86,6 +87,7 @@ class StubScenario:
     d_profile: Mapping[float, float] = field(default_factory=dict)
     default_d: float = 1.0e4
     grasp_failure: str = ""
+    grasp_failure_times: int | None = None
     delays: StubDelays = field(default_factory=StubDelays)
     seed: int = 0
 
@@ -255,11 +257,14 @@ class StubManipulator(_StubRobot):
     """
 
     GRIPPER_OPENING_M = 0.09
+    failed_grasps = 0
 
     def grasp(self, command: GraspCommand) -> StubHandle:
         def run() -> CommandResult:
-            if self.world.scenario.grasp_failure:
-                return CommandResult(state=CommandState.FAILED, reason=self.world.scenario.grasp_failure)
+            sc = self.world.scenario
+            if sc.grasp_failure and (sc.grasp_failure_times is None or self.failed_grasps < sc.grasp_failure_times):
+                self.failed_grasps += 1
+                return CommandResult(state=CommandState.FAILED, reason=sc.grasp_failure)
             T = frames.matrix_from_pose(self.pose)
             aim = frames.transform_point(command.object_centre, T, "map")
             obj = min(self.world.on_table(), key=lambda o: math.hypot(o.x_m - aim.x_m, o.y_m - aim.y_m))

@@ -91,6 +91,7 @@ def make_rig(*, time_scale: float, world: TinyWorld) -> Iterator[Rig]:
             for h in driver._running:
                 h.cancel()
                 assert h.join(3.0), f"{h.name} did not end"
+            driver.close()
         arm.close()
         base_link.close()
         for fw in (arm_fw, base_fw):
@@ -264,14 +265,18 @@ def test_arm_disconnect_mid_grasp_fails_with_the_link_error(slow_rig: Rig):
     assert_arm_halted(slow_rig.arm_fw)
 
 
-def test_stop_mid_grasp_leaves_the_arm_stopped_until_cleared(slow_rig: Rig):
+def test_stop_mid_grasp_halts_the_arm_and_the_next_command_moves_again(slow_rig: Rig):
     handle = slow_rig.driver.grasp(grasp_command())
     wait_for_reach(slow_rig, handle)
     slow_rig.driver.stop()
     assert run(handle, timeout_s=1.0).state is CommandState.CANCELLED
     assert_arm_halted(slow_rig.arm_fw)
     assert slow_rig.arm.stopped
-    refused = run(slow_rig.driver.grasp(grasp_command()))
-    assert refused.state is CommandState.FAILED and "emergency-stopped" in refused.reason, refused.reason
-    slow_rig.driver.clear_arm_stop()
+    again = run(slow_rig.driver.grasp(grasp_command()), timeout_s=20.0)
+    assert again.state is CommandState.SUCCEEDED, again.reason
     assert not slow_rig.arm.stopped
+
+
+def test_idle_link_is_kept_alive_past_the_firmwares_host_timeout(rig: Rig):
+    time.sleep(1.5 * rig.arm_fw.host_timeout_s / rig.arm_fw.clock.time_scale)  # 1.5 host timeouts of silence from us
+    assert not rig.arm_fw.snapshot().host_lost

@@ -70,3 +70,17 @@ def test_view_meeting_the_threshold_takes_the_confident_grasp():
     assert t.run() is Status.SUCCESS
     assert t.status("view_met_threshold") is Status.SUCCESS and t.status("grasp") is Status.SUCCESS
     assert t.status("careful_grasp") is Status.INVALID
+
+
+def test_retry_after_a_failed_grasp_replans_from_where_the_robot_now_stands():
+    t = _confident(d_profile={0: 1e8}, grasp_failure="slipped", grasp_failure_times=1)
+    while Status.SUCCESS not in t.seen.get("careful_grasp", set()):
+        t.tick()
+        assert t.ticks < 400
+    assert Status.FAILURE in t.seen["grasp"]
+    # The second plan started from the first attempt's pose and still put the bottle on the arm's line.
+    pose = t.world.manipulator.pose
+    dx, dy = 0.0 - pose.x_m, 1.5 - pose.y_m
+    c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+    assert abs(c * dx + s * dy) < 0.005 and 0.15 < -s * dx + c * dy < 0.6
+    assert t.run() is Status.SUCCESS

@@ -13,7 +13,7 @@
                        observation="{observation}" alpha_deg="{alpha_deg}"/>
       <SharePose name="share_pose" robot="manipulator" observation="{observation}"
                  object="{object}" object_global="{object_global}"/>
-      <GraspShortEdge name="grasp_short_edge" robot="manipulator" object="{object}"
+      <GraspShortEdge name="grasp_short_edge" robot="manipulator" object="{object_global}"
                       max_opening_m="0.09" margin_m="0.01" standoff_m="0.35"/>
       <ChooseFreeSpot name="choose_free_spot" robot="monitor" spots="A;B" radius_m="0.2"
                       spot="{spot}" spot_position="{spot_position}"/>

@@ -21,9 +21,9 @@
       <Fallback name="grasp_by_confidence">
         <Sequence name="confident_grasp">
           <CheckFlag name="view_met_threshold" value="{threshold_met}"/>
-          <GraspShortEdge name="grasp" robot="manipulator" object="{object}" margin_m="0.01"/>
+          <GraspShortEdge name="grasp" robot="manipulator" object="{object_global}" margin_m="0.01"/>
         </Sequence>
-        <GraspShortEdge name="careful_grasp" robot="manipulator" object="{object}" margin_m="0.02"/>
+        <GraspShortEdge name="careful_grasp" robot="manipulator" object="{object_global}" margin_m="0.02"/>
       </Fallback>
       <ChooseFreeSpot name="choose_free_spot" robot="monitor" spots="A;B" radius_m="0.2"
                       spot="{spot}" spot_position="{spot_position}"/>

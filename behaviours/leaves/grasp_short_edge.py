@@ -14,9 +14,11 @@ from drivers.messages import CuboidEstimate, GraspCommand, Pose, wrap_angle
 class GraspShortEdge(RobotLeaf):
     """Plan a short-edge grasp, move the base to its target, then grasp.
 
-    The plan is made in the manipulator's base frame at start; the base target goes to the
-    robot in the global frame; after the base arrives the object is re-expressed in the new
-    base frame (from the localised poses) for the grasp command. Refuses, without moving,
+    ``object`` is the global-frame estimate (SharePose's ``object_global``): a base-frame pose
+    is only valid until the robot moves, so each attempt re-expresses the object in the base
+    frame from the robot's localised pose when it starts (the paper's chain evaluated at the
+    moment of grasping). The base target goes to the robot in the global frame; after the
+    base arrives the object is re-expressed in the new base frame for the grasp command. Refuses, without moving,
     when the short edge plus ``margin_m`` exceeds ``max_opening_m``.
 
     Where the site describes the robot's arm (``robots.<name>.arm``), the base pose comes from
@@ -28,7 +30,7 @@ class GraspShortEdge(RobotLeaf):
     ROLE = "manipulator"
     INPUT_PORTS = {
         "robot": robot_port("manipulator"),
-        "object": PortInformation(data_type=CuboidEstimate, required=True, description="Object in this robot's base frame."),
+        "object": PortInformation(data_type=CuboidEstimate, required=True, description="Object in the global frame ('map')."),
         "max_opening_m": PortInformation(data_type=float, required=False, default_value=0.09, description="Gripper opening, metres."),
         "margin_m": PortInformation(data_type=float, required=False, default_value=0.01, description="Opening needed beyond the object, metres."),
         "standoff_m": PortInformation(data_type=float, required=False, default_value=0.35, description="Object centre to base target, metres."),
@@ -37,10 +39,13 @@ class GraspShortEdge(RobotLeaf):
     PORT_BOUNDS = {"max_opening_m": (0.0, 1.0), "margin_m": (0.0, 1.0), "standoff_m": (0.0, 5.0)}
 
     def start(self) -> None:
-        obj: CuboidEstimate = self.get_input("object")
+        global_obj: CuboidEstimate = self.get_input("object")
         base_frame = f"{self.get_input('robot')}/base"
-        if obj.frame_id != base_frame:
-            raise LeafFailure(f"object is in frame '{obj.frame_id}', expected '{base_frame}' (use SharePose first)")
+        self.pose_at_plan = self.driver.robot_pose()
+        if global_obj.frame_id != self.pose_at_plan.frame_id:
+            raise LeafFailure(f"object is in frame '{global_obj.frame_id}', expected the global frame '{self.pose_at_plan.frame_id}' (SharePose's object_global)")
+        T_aG = frames.matrix_from_pose(self.pose_at_plan)
+        obj = frames.transform_cuboid(global_obj, frames.invert(T_aG), base_frame)
         try:
             self.plan = plan_short_edge_grasp(
                 obj,
@@ -52,8 +57,6 @@ class GraspShortEdge(RobotLeaf):
             self.context.report.set("grasp", {"refused": str(exc)})
             raise LeafFailure(f"grasp refused: {exc}") from None
         self.object = obj
-        self.pose_at_plan = self.driver.robot_pose()
-        T_aG = frames.matrix_from_pose(self.pose_at_plan)
         target_local = self._base_target(obj, base_frame)
         target = frames.pose_from_matrix(T_aG @ frames.matrix_from_pose(target_local), self.pose_at_plan.frame_id)
         self.context.report.set("grasp", {

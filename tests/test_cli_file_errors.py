@@ -167,14 +167,17 @@ def test_run_of_a_malformed_tree_exits_2_without_a_traceback(tmp_path):
     assert proc.stderr.strip().count("\n") == 0 and f"{path}:line 4: unknown node <Dance>" in proc.stderr
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--sim"], "the embedded simulation is not built yet"),
-    ([], "give a site file of robots, or --stub"),
-])
-def test_run_without_a_usable_world_exits_2(tmp_path, capsys, args, message):
-    code = main(["run", str(_tree(tmp_path, GOOD_LEAVES)), *args])
+def test_run_without_a_world_exits_2(tmp_path, capsys):
+    code = main(["run", str(_tree(tmp_path, GOOD_LEAVES))])
     assert code == 2
-    assert message in capsys.readouterr().err
+    assert "give a site file of robots, or --sim / --stub" in capsys.readouterr().err
+
+
+def test_sim_run_of_a_malformed_tree_exits_2_before_starting_anything(tmp_path, capsys):
+    code = main(["run", str(_tree(tmp_path, "      <Dance/>")), "--sim", "--record", str(tmp_path / "rec")])
+    assert code == 2
+    assert "unknown node <Dance>" in capsys.readouterr().err
+    assert not (tmp_path / "rec").exists()
 
 
 def test_unknown_choice_lists_the_allowed_values(tmp_path, capsys):

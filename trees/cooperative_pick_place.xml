@@ -17,7 +17,7 @@
                       max_opening_m="0.09" margin_m="0.01" standoff_m="0.35"/>
       <ChooseFreeSpot name="choose_free_spot" robot="monitor" spots="A;B" radius_m="0.2"
                       spot="{spot}" spot_position="{spot_position}"/>
-      <PlaceObject name="place_object" robot="manipulator" spot_position="{spot_position}" standoff_m="0.35"/>
+      <PlaceObject name="place_object" robot="manipulator" spot_position="{spot_position}" object="{object_global}" standoff_m="0.35"/>
       <VerifyPlacement name="verify_placement" robot="monitor" spot="{spot}" spot_position="{spot_position}"
                        label="bottle" tolerance_m="0.05"/>
     </Sequence>

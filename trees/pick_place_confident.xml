@@ -27,7 +27,7 @@
       </Fallback>
       <ChooseFreeSpot name="choose_free_spot" robot="monitor" spots="A;B" radius_m="0.2"
                       spot="{spot}" spot_position="{spot_position}"/>
-      <PlaceObject name="place_object" robot="manipulator" spot_position="{spot_position}"/>
+      <PlaceObject name="place_object" robot="manipulator" spot_position="{spot_position}" object="{object_global}"/>
       <VerifyPlacement name="verify_placement" robot="monitor" spot="{spot}" spot_position="{spot_position}" label="bottle"/>
     </Sequence>
   </BehaviorTree>

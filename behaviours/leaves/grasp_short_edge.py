@@ -5,9 +5,10 @@ from __future__ import annotations
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from behaviours.base_placement import Unreachable, base_pose_for_reach
 from behaviours.grasp_planning import GraspRefused, plan_short_edge_grasp
 from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
-from drivers import amir740_kinematics, frames
+from drivers import frames
 from drivers.messages import CuboidEstimate, GraspCommand, Pose, wrap_angle
 
 
@@ -69,18 +70,14 @@ class GraspShortEdge(RobotLeaf):
         self.send("moving to grasp pose", self.driver.move_base(target))
 
     def _base_target(self, obj: CuboidEstimate, base_frame: str) -> Pose:
-        arm = self.context.arms.get(self.get_input("robot"))
-        if arm is None:
-            return frames.planar_pose(base_frame, self.plan.base_x_m, self.plan.base_y_m, self.plan.base_yaw_rad)
         try:
-            pose = amir740_kinematics.base_pose_for_grasp(
-                (obj.centre.x_m, obj.centre.y_m), self.plan.approach_yaw_rad, obj.centre.z_m,
-                arm_mount_xy_m=(arm.mount.x_m, arm.mount.y_m), arm_mount_height_m=arm.mount.z_m,
+            return base_pose_for_reach(
+                x_m=obj.centre.x_m, y_m=obj.centre.y_m, z_m=obj.centre.z_m, approach_yaw_rad=self.plan.approach_yaw_rad,
+                frame_id=base_frame, arm=self.context.arms.get(self.get_input("robot")), standoff_m=self.get_input("standoff_m"),
             )
-        except amir740_kinematics.UnreachableError as exc:
-            self.context.report.set("grasp", {"refused": f"unreachable: {exc.reason}"})
-            raise LeafFailure(f"grasp refused: unreachable for the {arm.model} arm: {exc.reason}") from None
-        return pose.as_pose(base_frame)
+        except Unreachable as exc:
+            self.context.report.set("grasp", {"refused": str(exc)})
+            raise LeafFailure(f"grasp refused: {exc}") from None
 
     def step(self) -> Status:
         result = self.poll()

@@ -7,18 +7,25 @@ import math
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
-from behaviours.leaves.robot_leaf import RobotLeaf, robot_port
+from behaviours.base_placement import Unreachable, base_pose_for_reach
+from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
 from drivers import frames
-from drivers.messages import PlaceCommand, Pose, Vector3
+from drivers.messages import CuboidEstimate, PlaceCommand, Pose, Vector3
 
 
 class PlaceObject(RobotLeaf):
-    """Drive to ``standoff_m`` from the spot, facing it from the side the robot comes from, and place."""
+    """Drive to where the arm reaches the spot, approaching from the side the robot comes from, and place.
+
+    The base pose comes from the arm's kinematics when the site describes the arm (the held
+    object's centre, half its height above the spot, on the arm's radial line), else from
+    ``standoff_m``; an unreachable spot is refused with the reason, without moving.
+    """
 
     ROLE = "manipulator"
     INPUT_PORTS = {
         "robot": robot_port("manipulator"),
         "spot_position": PortInformation(data_type=Vector3, required=True, description="Spot centre, global frame."),
+        "object": PortInformation(data_type=CuboidEstimate, required=True, description="The held object (its height sets the release height)."),
         "standoff_m": PortInformation(data_type=float, required=False, default_value=0.35, description="Spot centre to base, metres."),
     }
     OUTPUT_PORTS = {}
@@ -28,10 +35,15 @@ class PlaceObject(RobotLeaf):
         self.spot: Vector3 = self.get_input("spot_position")
         here = self.driver.robot_pose()
         standoff = self.get_input("standoff_m")
-        bearing = math.atan2(here.y_m - self.spot.y_m, here.x_m - self.spot.x_m)
-        target = frames.planar_pose(
-            here.frame_id, self.spot.x_m + standoff * math.cos(bearing), self.spot.y_m + standoff * math.sin(bearing), bearing + math.pi
-        )
+        height = self.get_input("object").height_m
+        approach = math.atan2(self.spot.y_m - here.y_m, self.spot.x_m - here.x_m)
+        try:
+            target = base_pose_for_reach(
+                x_m=self.spot.x_m, y_m=self.spot.y_m, z_m=self.spot.z_m + height / 2, approach_yaw_rad=approach,
+                frame_id=here.frame_id, arm=self.context.arms.get(self.get_input("robot")), standoff_m=standoff,
+            )
+        except Unreachable as exc:
+            raise LeafFailure(f"place refused: {exc}") from None
         self.send("moving to spot", self.driver.move_base(target))
 
     def step(self) -> Status:

@@ -25,7 +25,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 demo: $(STAMP)
-	$(VENV)/bin/spotter run trees/cooperative_pick_place.xml --stub
+	$(VENV)/bin/spotter run trees/cooperative_pick_place.xml --sim
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -67,6 +67,24 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)")
     r.set_defaults(func=_run)
 
+    c = sub.add_parser("calibrate", help="the paper's preliminary evaluation: D at a few views, and a suggested threshold")
+    c.add_argument("--site", type=Path, help="site file of robots (or --sim / --stub)")
+    cworld = c.add_mutually_exclusive_group()
+    cworld.add_argument("--stub", action="store_true")
+    cworld.add_argument("--sim", action="store_true")
+    c.add_argument("--label", default="bottle", help="the object to evaluate")
+    c.add_argument("--start-deg", type=float, default=0.0)
+    c.add_argument("--step-deg", type=float, default=30.0)
+    c.add_argument("--span-deg", type=float, default=90.0, help="views from start to start+span inclusive (paper: 0, 30, 60, 90)")
+    c.add_argument("--samples", type=int, default=1000, help="samples per view (paper: 1000)")
+    c.add_argument("--radius-m", type=float, default=1.0)
+    c.add_argument("--record", type=Path)
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--scene", type=Path, default=None)
+    c.add_argument("--time-scale", type=float, default=10.0)
+    c.add_argument("--connect-timeout", type=float, default=15.0)
+    c.set_defaults(func=_calibrate, rate=0.0, timeout=None, quiet=True)
+
     pl = sub.add_parser("plot", help="draw the figures of a run record again")
     pl.add_argument("record", type=Path, help="run record directory (holds report.json)")
     pl.set_defaults(func=_plot)
@@ -164,6 +182,37 @@ def _run(args: argparse.Namespace) -> int:
     figures = _plots(result.report, result.record_dir)
     print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{''.join(', ' + f.name for f in figures)})")
     return result.exit_code
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from orchestrator.calibrate import suggest_threshold, table, write_calibration_tree
+
+    if args.site is None and not (args.stub or args.sim):
+        raise UserError("--site", "", "give a site file of robots, or --sim / --stub")
+    site = load_site(args.site or SIM_LAB)
+    monitors = [n for n, r in site.robots.items() if r.role == "monitor"]
+    if not monitors:
+        raise UserError(str(args.site or SIM_LAB), "robots", "no robot with role 'monitor' to evaluate views with")
+    record = args.record or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
+    record.mkdir(parents=True, exist_ok=True)
+    args.tree = write_calibration_tree(record / "calibrate.xml", monitor=monitors[0], label=args.label, start_deg=args.start_deg,
+                                       step_deg=args.step_deg, span_deg=args.span_deg, n_samples=args.samples, radius_m=args.radius_m)
+    kwargs = dict(site=site, record_dir=record, rate_hz=0.0, timeout_s=None, on_tick=None)
+    if args.stub:
+        result = run_tree(args.tree, drivers=_stub_drivers(site, args.seed), extra_report={"mode": "stub", "seed": args.seed}, **kwargs)
+    else:
+        result = _run_on_zenoh(args, site, kwargs)
+    views = result.report.get("viewpoints", [])
+    if result.outcome != "SUCCESS" or len(views) < 2:
+        print(f"spotter calibrate: evaluation did not complete: {result.failure_reason or 'fewer than two views'}", file=sys.stderr)
+        return 1
+    threshold, why = suggest_threshold(views)
+    figures = _plots({**result.report, "view_search": {"threshold": threshold}}, record)
+    print(table(views))
+    print(f"suggested threshold: D = {threshold:.3g} cm^-6 ({why})")
+    print(f"put it in the site file:  calibration: {{d_threshold_cm6: {threshold:.3g}}}")
+    print(f"record: {record}/ ({', '.join(f.name for f in figures)})")
+    return 0
 
 
 def _plots(report: dict, record_dir: Path) -> list[Path]:

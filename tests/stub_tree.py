@@ -8,11 +8,12 @@ import py_trees
 
 from behaviours.context import LeafContext
 from orchestrator.site import load_site
+from orchestrator.runner import site_blackboard
 from orchestrator.tree_loader import load_tree
 from sim_stubs.stub_world import StubWorld
 
 REPO = Path(__file__).resolve().parents[1]
-PAPER_TREE = REPO / "trees" / "cooperative_pick_place.xml"
+PAPER_TREE = REPO / "trees" / "paper_original.xml"
 SIM_LAB = REPO / "sites" / "sim_lab.yaml"
 
 
@@ -24,6 +25,8 @@ class TickedTree:
         self.site = load_site(SIM_LAB)
         self.context = LeafContext(drivers=world.drivers(), roles=self.site.roles(), spots=self.site.spots(), arms=self.site.arms())
         self.root = load_tree(tree_file, self.site, self.context)
+        for key, value in site_blackboard(self.site).items():
+            py_trees.blackboard.Blackboard.set(key, value)
         self.tree = py_trees.trees.BehaviourTree(self.root)
         self.tree.add_visitor(_Seen(self))
         self.tree.setup(timeout=5.0)

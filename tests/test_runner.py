@@ -54,7 +54,7 @@ def test_failed_run_exits_1_with_the_reason_in_the_report(tmp_path):
     report = json.loads((result.record_dir / "report.json").read_text())
     assert result.exit_code == 1
     assert report["outcome"] == "FAILURE"
-    assert report["failure_reason"] == "cooperative_pick_place.grasp_short_edge: grasping failed: gripper jammed"
+    assert report["failure_reason"] == "paper_original.grasp_short_edge: grasping failed: gripper jammed"
 
 
 def test_interrupt_terminates_running_leaves_cancels_commands_and_still_records(tmp_path):
@@ -122,7 +122,7 @@ def test_every_bundled_tree_validates(tree, capsys):
 
 def test_events_keep_a_failure_that_was_reset_within_the_same_tick(tmp_path):
     world = StubWorld(paper_lab_scenario(d_profile={0: 1e4}))
-    result = run_tree(REPO / "trees" / "pick_place_confident.xml", site=SITE, drivers=world.drivers(), record_dir=tmp_path / "rec", rate_hz=0)
+    result = run_tree(REPO / "trees" / "cooperative_pick_place.xml", site=SITE, drivers=world.drivers(), record_dir=tmp_path / "rec", rate_hz=0)
     assert result.outcome == "SUCCESS"
     flag = [e["status"] for e in _events(result) if e["type"] == "status" and e["node"].endswith("view_met_threshold")]
     assert "FAILURE" in flag

@@ -8,7 +8,7 @@ from py_trees.common import Status
 from sim_stubs.stub_world import StubDelays, StubWorld, paper_lab_scenario
 from tests.stub_tree import REPO, TickedTree
 
-CONFIDENT_TREE = REPO / "trees" / "pick_place_confident.xml"
+CONFIDENT_TREE = REPO / "trees" / "cooperative_pick_place.xml"
 FAST = StubDelays(detect=1, move=1, sample=1, observe=1, grasp=1, place=1)
 
 

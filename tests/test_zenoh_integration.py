@@ -16,7 +16,7 @@ from drivers.zenoh_config import Credentials, ZenohSettings, client_config, rout
 from drivers.zenoh_wire import GoalRequest, dump
 from tests.zenoh_processes import REPO, Proc, free_port, start_agent, write_site
 
-PAPER_TREE = str(REPO / "trees" / "cooperative_pick_place.xml")
+PAPER_TREE = str(REPO / "trees" / "paper_original.xml")
 
 
 @pytest.fixture

@@ -1,25 +1,36 @@
 <?xml version="1.0"?>
-<!-- The paper's task (Kameyama et al. 2025, §5.3): the monitor finds the bottle, sweeps views on
-     a 1 m circle in 10 degree steps until D >= 1e6 cm^-6 (1000 samples a view), shares the pose;
-     the manipulator grasps across the short edge; the monitor picks the vacant spot (nothing
-     within 20 cm); the manipulator places; the monitor verifies. -->
+<!-- The paper's task (Kameyama et al. 2025, §5.3), deciding with confidence (beyond the paper):
+     - views judged by the sequential rule (exact interval of D, error rates 5 % each,
+       corrected for repeated looks; indifference zone of a factor sqrt(2) around the
+       threshold), robust covariance (MCD) against yaw flips and outliers;
+     - only the 90 degrees of distinct views of a cuboid are searched, from the nearest face
+       normal or diagonal;
+     - when no view is decided above the threshold, the monitor goes back to the view with
+       the best lower confidence bound; the manipulator then grasps with a wider margin;
+     - the threshold is the site's calibrated one ({d_threshold_cm6}, see `spotter calibrate`).
+     The paper's own fixed rule is trees/paper_original.xml. -->
 <root BTCPP_format="4" main_tree_to_execute="CooperativePickPlace">
   <BehaviorTree ID="CooperativePickPlace">
     <Sequence name="cooperative_pick_place">
-      <DetectTarget name="detect_target" robot="monitor" label="bottle" min_score="0.5" target="{target}"/>
-      <SweepViewpoints name="sweep_viewpoints" robot="monitor" target="{target}"
-                       radius_m="1.0" step_deg="10" start_deg="0" span_deg="360"
-                       n_samples="1000" threshold="1e6" criterion="D"
-                       observation="{observation}" alpha_deg="{alpha_deg}"/>
+      <DetectTarget name="detect_target" robot="monitor" label="bottle" target="{target}"/>
+      <SweepViewpoints name="find_view" robot="monitor" target="{target}" radius_m="1.0"
+                       strategy="symmetric" step_deg="10" decision_rule="sequential"
+                       n_samples="1000" threshold="{d_threshold_cm6}" alpha="0.05" beta="0.05" indifference="1.414"
+                       covariance="mcd" on_no_view="best_view"
+                       observation="{observation}" alpha_deg="{alpha_deg}" threshold_met="{threshold_met}"/>
       <SharePose name="share_pose" robot="manipulator" observation="{observation}"
                  object="{object}" object_global="{object_global}"/>
-      <GraspShortEdge name="grasp_short_edge" robot="manipulator" object="{object_global}"
-                      max_opening_m="0.09" margin_m="0.01" standoff_m="0.35"/>
+      <Fallback name="grasp_by_confidence">
+        <Sequence name="confident_grasp">
+          <CheckFlag name="view_met_threshold" value="{threshold_met}"/>
+          <GraspShortEdge name="grasp" robot="manipulator" object="{object_global}" margin_m="0.01"/>
+        </Sequence>
+        <GraspShortEdge name="careful_grasp" robot="manipulator" object="{object_global}" margin_m="0.02"/>
+      </Fallback>
       <ChooseFreeSpot name="choose_free_spot" robot="monitor" spots="A;B" radius_m="0.2"
                       spot="{spot}" spot_position="{spot_position}"/>
-      <PlaceObject name="place_object" robot="manipulator" spot_position="{spot_position}" object="{object_global}" standoff_m="0.35"/>
-      <VerifyPlacement name="verify_placement" robot="monitor" spot="{spot}" spot_position="{spot_position}"
-                       label="bottle" tolerance_m="0.05"/>
+      <PlaceObject name="place_object" robot="manipulator" spot_position="{spot_position}" object="{object_global}"/>
+      <VerifyPlacement name="verify_placement" robot="monitor" spot="{spot}" spot_position="{spot_position}" label="bottle"/>
     </Sequence>
   </BehaviorTree>
 </root>

@@ -1,0 +1,35 @@
+"""The preliminary evaluation: D at a few views and a suggested threshold."""
+
+import re
+
+import pytest
+
+from orchestrator.calibrate import suggest_threshold
+from orchestrator.cli import main
+
+
+def _view(alpha, d, lo):
+    return {"alpha_deg": alpha, "d_optimality": d, "ci95": [lo, d * 1.2], "n_samples": 1000, "log10_d": 0.0}
+
+
+def test_threshold_lies_between_the_typical_view_and_the_best_views_lower_bound():
+    views = [_view(0, 1e4, 8e3), _view(30, 4e5, 3e5), _view(60, 2e4, 1.5e4), _view(90, 1e4, 8e3)]
+    threshold, why = suggest_threshold(views)
+    assert 1.5e4 < threshold < 3e5
+    assert threshold == pytest.approx((1.5e4 * 3e5) ** 0.5)  # median of D is 1.5e4
+    assert "at 30 deg" in why
+
+
+def test_views_that_do_not_differ_get_the_best_lower_bound():
+    views = [_view(0, 1e5, 9e4), _view(30, 1.1e5, 9.5e4)]
+    threshold, why = suggest_threshold(views)
+    assert threshold == 9.5e4 and "not clearly different" in why
+
+
+def test_calibrate_on_the_stub_world_prints_views_and_a_suggestion(tmp_path, capsys):
+    assert main(["calibrate", "--stub", "--samples", "200", "--record", str(tmp_path / "cal")]) == 0
+    out = capsys.readouterr().out
+    rows = [line.split() for line in out.splitlines() if re.match(r"^\s+\d+\.\d\s+200\s", line)]
+    assert [float(r[0]) for r in rows] == [0.0, 30.0, 60.0, 90.0]  # the paper's four views
+    assert "suggested threshold: D =" in out
+    assert (tmp_path / "cal" / "calibrate.xml").exists() and (tmp_path / "cal" / "d_by_view.png").exists()

@@ -9,7 +9,6 @@ the global frame. Degrees appear only in ports and reports; code works in radian
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 

@@ -19,12 +19,9 @@ import zenoh
 from drivers.messages import (
     CommandResult,
     CommandState,
-    Detection,
     GraspCommand,
     PlaceCommand,
     Pose,
-    ShapeSampleBatch,
-    SpotObservation,
     Vector3,
 )
 from drivers.zenoh_wire import (
@@ -297,6 +294,3 @@ class ZenohManipulatorClient(ZenohRobotClient):
 def _new_id() -> str:
     return uuid.uuid4().hex[:16]
 
-
-# Keep the value types referenced so the command table and the clients stay in step.
-_RESULT_TYPES = (Detection, ShapeSampleBatch, SpotObservation)

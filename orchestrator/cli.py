@@ -13,13 +13,11 @@ from pathlib import Path
 
 import py_trees
 
-from behaviours.context import RunReport
-from behaviours.leaves import LEAVES
+from behaviours.context import LeafContext, RunReport
 from orchestrator.errors import UserError
 from orchestrator.runner import run_tree
 from orchestrator.site import Site, load_site
 from orchestrator.tree_loader import load_tree
-from behaviours.context import LeafContext
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SIM_LAB = REPO_ROOT / "sites" / "sim_lab.yaml"

@@ -13,8 +13,8 @@ robots:
   manipulator:
     role: manipulator
     gripper_max_opening_m: 0.09
-    # Vstone AMIR 740 five-axis arm; its base frame 0.10 m above the floor at the robot centre,
-    # Grasp base poses come from its inverse kinematics (object on the arm's radial line).
+    # Vstone AMIR 740 five-axis arm, its base frame 0.10 m above the floor at the robot's centre;
+    # grasp and place base poses come from its inverse kinematics (target on the arm's radial line).
     arm: {model: amir740, mount: {x_m: 0.0, y_m: 0.0, z_m: 0.10}}
     start_pose: {x_m: 0.0, y_m: 0.0, yaw_rad: 1.5707963}
 placement_spots:

@@ -55,19 +55,22 @@ def serve_world(args: argparse.Namespace) -> int:
 
 
 def serve_agents(args: argparse.Namespace) -> int:
-    """Robot agents for the named robots, over stub, simulated or (later) hardware drivers."""
+    """Robot agents for the named robots, over stub, simulated or hardware drivers."""
     site = load_site(args.site)
     for name in args.robots:
         if name not in site.robots:
             raise UserError(str(args.site), "robots", f"no robot '{name}' (robots: {', '.join(sorted(site.robots))})")
-    if not (args.stub or args.sim):
-        raise UserError("--stub/--sim", "", "hardware local drivers are not wired to the agent yet; use --stub or --sim")
     z = site.zenoh
     creds = z.auth.robots.get(args.robots[0]) if z.auth else None
     logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="%(asctime)s %(message)s")
     done = _until_signalled()
-    with zenoh.open(client_config(z, creds)) as session, ExitStack() as cleanup:
-        drivers = _stub_drivers(site, args) if args.stub else _sim_drivers(site, args, session, cleanup)
+    with ExitStack() as cleanup:
+        # Hardware and stubs are set up before the session, so their errors show at once
+        # rather than after the router appears; the simulation needs the session first.
+        drivers = _stub_drivers(site, args) if args.stub else None if args.sim else _hardware_drivers(site, args, cleanup)
+        session = cleanup.enter_context(zenoh.open(client_config(z, creds)))
+        if drivers is None:
+            drivers = _sim_drivers(site, args, session, cleanup)
         agents = [
             RobotAgent(session, prefix=z.prefix, name=n, role=site.robots[n].role, driver=drivers[n], state_rate_hz=z.state_rate_hz)
             for n in args.robots
@@ -75,7 +78,7 @@ def serve_agents(args: argparse.Namespace) -> int:
         for agent in agents:
             agent.start()
             cleanup.callback(agent.close)
-        world = "stub world" if args.stub else f"simulation of {args.scene.name}"
+        world = "stub world" if args.stub else f"simulation of {args.scene.name}" if args.sim else "hardware"
         print(f"spotter agent: serving {', '.join(args.robots)} ({world}, seed {args.seed}) via {z.router}", flush=True)
         done.wait()
     return 0
@@ -115,3 +118,76 @@ def _sim_drivers(site: Site, args: argparse.Namespace, session: zenoh.Session, c
         cleanup.callback(sim.close)
         drivers[name] = sim.driver
     return drivers
+
+
+def _hardware_drivers(site: Site, args: argparse.Namespace, cleanup: ExitStack) -> dict[str, object]:
+    """Production drivers over the serial links and the RealSense camera named in the site file."""
+    from drivers import base_link as bl
+    from drivers.arm_link import RosserialArmLink
+    from drivers.link_base_motion import LinkBaseMotion
+    from drivers.local_manipulator import LocalManipulatorDriver
+    from drivers.messages import Pose
+
+    drivers: dict[str, object] = {}
+    for name in args.robots:
+        robot = site.robots[name]
+        hw = robot.hardware
+        where = f"robots.{name}.hardware"
+        if hw is None or hw.base_port is None:
+            raise UserError(str(args.site), where, "base_port is needed to drive the robot (or run the agent with --stub or --sim)")
+        if robot.start_pose is None:
+            raise UserError(str(args.site), f"robots.{name}.start_pose", "needed: the base's global pose when the agent starts")
+        start = Pose(frame_id=site.frame_id, x_m=robot.start_pose.x_m, y_m=robot.start_pose.y_m, yaw_rad=robot.start_pose.yaw_rad)
+        base_link = bl.SerialBaseLink(hw.base_port, baudrate=hw.baudrate)
+        try:
+            base_link.connect(timeout_s=5.0)
+        except (bl.BaseLinkError, OSError) as exc:
+            raise UserError(str(args.site), f"{where}.base_port", f"cannot open the base controller at {hw.base_port}: {exc}") from None
+        cleanup.callback(base_link.close)
+        base = LinkBaseMotion(link=base_link, start_pose=start)
+        if robot.role == "manipulator":
+            if hw.arm_port is None:
+                raise UserError(str(args.site), f"{where}.arm_port", "a manipulator needs the arm's serial device")
+            arm = RosserialArmLink(hw.arm_port, baudrate=hw.baudrate)
+            try:
+                arm.connect(timeout_s=5.0)
+            except Exception as exc:  # noqa: BLE001 - any link failure is a setup problem to report
+                raise UserError(str(args.site), f"{where}.arm_port", f"cannot reach the arm firmware at {hw.arm_port}: {exc}") from None
+            cleanup.callback(arm.close)
+            mount = robot.arm.mount.to_pose(f"{name}/base") if robot.arm else Pose(frame_id=f"{name}/base")
+            driver = LocalManipulatorDriver(name=name, base=base, arm=arm, arm_mount=mount, max_opening_m=robot.gripper_max_opening_m or 0.09)
+            cleanup.callback(driver.close)
+        else:
+            driver = _hardware_monitor(site, str(args.site), name, base, cleanup)
+        drivers[name] = driver
+    return drivers
+
+
+def _hardware_monitor(site: Site, site_path: str, name: str, base, cleanup: ExitStack):
+    """A monitor over a RealSense camera, the site's detector and cuboid method."""
+    from drivers import frames
+    from drivers.local_monitor import LocalMonitorDriver
+    from drivers.perception.cuboid_estimator import SupportPlane, make_estimator
+    from drivers.perception.tabletop_detector import TabletopDetector
+    from drivers.perception.yolo_onnx import YoloOnnxDetector
+    from drivers.realsense_camera import RealSenseCapture
+
+    robot = site.robots[name]
+    hw, p = robot.hardware, robot.perception
+    camera_to_base = robot.camera_to_base.to_pose(f"{name}/base")
+    # The table plane in the camera frame follows from the calibration: the floor is flat.
+    T_cb = frames.matrix_from_pose(camera_to_base)
+    plane = SupportPlane(normal=T_cb[:3, :3].T @ [0.0, 0.0, 1.0], offset_m=float(T_cb[2, 3] - hw.support_height_m))
+    if p.detector == "labels":
+        raise UserError(site_path, f"robots.{name}.perception.detector", "'labels' exists only in the simulation; use 'yolo' or 'tabletop'")
+    if p.detector == "yolo":
+        detector = YoloOnnxDetector(str(p.model_path), class_names=p.class_names, frame_id=f"{name}/camera")
+    else:
+        detector = TabletopDetector(plane=plane)
+    try:
+        camera = RealSenseCapture(width_px=hw.camera_width_px, height_px=hw.camera_height_px, fps=hw.camera_fps, filters=hw.depth_filters, serial=hw.camera_serial).start()
+    except Exception as exc:  # noqa: BLE001 - no camera, wrong serial, busy device
+        raise UserError(site_path, f"robots.{name}.hardware.camera_serial", f"cannot start the RealSense camera: {exc}") from None
+    cleanup.callback(camera.stop)
+    estimator = make_estimator(p.cuboid_method, plane=plane, frame_id=f"{name}/camera")
+    return LocalMonitorDriver(name=name, base=base, camera=camera, detector=detector, estimator=estimator, camera_to_base=camera_to_base)

@@ -61,6 +61,20 @@ class PerceptionConfig(_Strict):
         return self
 
 
+class HardwareConfig(_Strict):
+    """Where a robot's hardware is attached (used by `spotter agent` without --stub/--sim)."""
+
+    base_port: str | None = Field(None, description="Serial device of the mecanum base controller, e.g. /dev/ttyUSB0.")
+    arm_port: str | None = Field(None, description="Manipulator: serial device of the arm's rosserial firmware.")
+    baudrate: int = Field(115200, gt=0)
+    camera_serial: str | None = Field(None, description="Monitor: RealSense serial number (None: the only camera).")
+    camera_width_px: int = Field(848, gt=0)
+    camera_height_px: int = Field(480, gt=0)
+    camera_fps: int = Field(30, gt=0)
+    depth_filters: list[str] = Field(default_factory=list, description="RealSense post-processing filters before alignment.")
+    support_height_m: float = Field(0.25, ge=0, description="Monitor: height of the surfaces objects stand on, metres.")
+
+
 class RobotConfig(_Strict):
     """One robot of the site."""
 
@@ -70,6 +84,7 @@ class RobotConfig(_Strict):
     gripper_max_opening_m: float | None = Field(None, gt=0, description="Manipulator only: gripper opening, metres.")
     arm: ArmConfig | None = Field(None, description="Manipulator only: arm model and mount, for reachable base poses.")
     perception: PerceptionConfig = Field(default_factory=PerceptionConfig, description="Monitor only: detector and cuboid method.")
+    hardware: HardwareConfig | None = Field(None, description="Serial ports and camera of the real robot.")
 
 
 class SpotConfig(_Strict):
@@ -136,6 +151,10 @@ def load_site(path: str | Path) -> Site:
         where = f"line {line}" if line else ""
         raise UserError(str(path), where, f"{'.'.join(loc)}: {err['msg']}") from None
     site = site.model_copy(update={"zenoh": site.zenoh.resolve_paths(path.parent)})
+    for name, robot in site.robots.items():
+        model = robot.perception.model_path
+        if model is not None and not model.is_absolute():
+            robot.perception.__dict__["model_path"] = path.parent / model  # frozen model: paths resolve once, at load
     for name, robot in site.robots.items():
         if robot.role == "monitor" and robot.camera_to_base is None:
             raise UserError(str(path), f"line {_line_of(node, ['robots', name])}", f"robots.{name}.camera_to_base: required for a monitor")

@@ -72,6 +72,7 @@ def test_killed_agent_fails_the_run_naming_the_robot_in_under_2_s_and_stops_the_
     monitor.kill(signal.SIGKILL)
     assert orch.wait(10) == 1
     elapsed = time.monotonic() - t0
+    print(f"killed agent -> run ended in {elapsed:.3f} s")
     assert elapsed < 2.0
     assert "robot 'monitor' disappeared" in _report(tmp_path)["failure_reason"]
     manipulator.wait_for("stop accepted", timeout_s=5)
@@ -86,7 +87,9 @@ def test_frozen_agent_is_detected_after_the_lease(tmp_path, procs):
     t0 = time.monotonic()
     monitor.kill(signal.SIGSTOP)
     assert orch.wait(15) == 1
-    assert time.monotonic() - t0 < 1.0 + 3.0  # lease 1 s, plus the router's lease check period
+    elapsed = time.monotonic() - t0
+    print(f"frozen agent -> run ended in {elapsed:.3f} s")
+    assert elapsed < 1.0 + 3.0  # lease 1 s, plus the router's lease check period
     assert "robot 'monitor'" in _report(tmp_path)["failure_reason"]
     monitor.kill(signal.SIGCONT)
 

@@ -66,3 +66,14 @@ def test_factory_builds_by_site_file_name_and_rejects_unknown():
     assert make_estimator("depth").method == "depth"
     with pytest.raises(ValueError, match="cuboid_method"):
         make_estimator("lidar")
+
+
+def test_box_hidden_behind_a_taller_nearer_object_is_a_missed_frame_not_an_invalid_estimate():
+    # Seen in the simulated lab at 330 deg: the bottle in front of the box made the side faces'
+    # extents cross and the fit had zero width, which failed the whole sampling command.
+    scene, x = scene_at_range(D435_848, pitch_deg=20.0, range_m=1.0)
+    box = Box(x, 0.0, 0.08, 0.07, 0.125, 0.3)
+    bottle = Box(x - 0.10, 0.0, 0.06, 0.06, 0.205, 0.0)
+    colour, depth = scene.render([box, bottle])
+    est = DepthCuboidEstimator(plane=scene.support_plane())
+    assert est.estimate(frame(colour, depth, D435_848), gt_detection(scene, box, 2)) is None

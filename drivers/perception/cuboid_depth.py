@@ -102,19 +102,25 @@ class DepthCuboidEstimator:
         max_height_m: Points higher than this above the plane are ignored (background clutter).
         ring: How far the plane-fitting ring extends around the box, as a fraction of its size.
         min_points: Fewest object points for a fit.
+        top_band_m: Half-thickness of the band of heights taken as the top face, metres.
+        min_edge_m: Shortest edge of a fit, metres; a shorter one is degenerate (seen when
+            a nearer, taller object hides the box: its side faces' extents cross) and the frame
+            is a miss rather than an invalid estimate.
         frame_id: Frame name of the outputs.
     """
 
     method = "depth"
 
     def __init__(self, plane: SupportPlane | None = None, min_height_m: float = 0.008, max_height_m: float = 0.6,
-                 ring: float = 0.3, min_points: int = 80, top_band_m: float = 0.012, frame_id: str = "monitor/camera") -> None:
+                 ring: float = 0.3, min_points: int = 80, top_band_m: float = 0.012, min_edge_m: float = 0.005,
+                 frame_id: str = "monitor/camera") -> None:
         self.plane = plane
         self.min_height_m = min_height_m
         self.max_height_m = max_height_m
         self.ring = ring
         self.min_points = min_points
         self.top_band_m = top_band_m
+        self.min_edge_m = min_edge_m
         self.frame_id = frame_id
 
     def support_plane(self, frame: RGBDFrame, detection: Detection) -> SupportPlane | None:
@@ -131,7 +137,7 @@ class DepthCuboidEstimator:
         return fit_plane_ransac(pts, seed=int(frame.frame_number))
 
     def fit(self, frame: RGBDFrame, detection: Detection, plane: SupportPlane | None = None) -> CuboidFit | None:
-        """Fit a cuboid; None when too few object points remain above the plane.
+        """Fit a cuboid; None when too few object points remain above the plane or the fit is degenerate.
 
         ``plane`` overrides the estimator's own (e.g. the plane the tabletop detector just
         fitted on the same frame, :attr:`TabletopDetector.last_plane`).
@@ -163,6 +169,8 @@ class DepthCuboidEstimator:
         for _ in range(2):
             angle, lo_hi, n_side = self._sides(uv, top, side, angle)
         (a0, a1), (b0, b1) = lo_hi
+        if min(a1 - a0, b1 - b0, height) < self.min_edge_m:
+            return None
         ca, sa = math.cos(angle), math.sin(angle)
         ac, bc = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
         centre_uv = (ca * ac - sa * bc, sa * ac + ca * bc)

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import spearmanr
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -464,6 +465,14 @@ def print_report(lab: Lab, profile: list[ViewSample], results: list[ViewResult],
     ok = [v for v in profile if v.assessment is not None]
     print(f"D profile ({len(ok)}/{len(profile)} views sampled): "
           + ", ".join(f"{v.alpha_deg:.0f}:{v.assessment.criteria.d_optimality:.2g}" for v in ok))
+    if len(ok) >= 4:
+        d = [v.assessment.criteria.d_optimality for v in ok]
+        centre = [math.hypot(v.estimate.centre.x_m - t.x_m, v.estimate.centre.y_m - t.y_m) for v in ok]
+        yaw = [abs(yaw_error_rad(v.estimate, t)) for v in ok]
+        rc, pc = spearmanr(d, centre)
+        ry, py = spearmanr(d, yaw)
+        print(f"Across the profile's views, Spearman rank correlation of D with |horizontal centre error| {rc:+.2f} (p {pc:.2f}), "
+              f"with |yaw error| {ry:+.2f} (p {py:.2f}); the paper's claim predicts both negative")
     print()
     hdr = f"{'':22s} {'alpha':>6s} {'D (cm^-6)':>11s} {'success':>8s} {'|err| X/Y/Z (cm)':>20s} {'bias X/Y/Z (cm)':>21s} {'dims L1xL2xL3 (cm)':>20s} {'|yaw err|':>9s}"
     print(hdr)

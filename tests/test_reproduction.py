@@ -13,17 +13,22 @@ numbers in the issue note):
   the view with the highest D in the profile has a higher D than the lowest-D view in every
   independent trial (30 deg: ~4e7 cm^-6 vs 180 deg: ~1e6 cm^-6 in the benchmark).
 * What D does track here is the yaw estimate: the high-D views (near face-on) have |yaw
-  error| ~1 deg, the low-D views (near a diagonal) ~4 deg.
+  error| ~1 deg, the low-D views (near a diagonal) ~4 deg. Over the 11 sampled views of the
+  benchmark's profile, the Spearman rank correlation of D with |yaw error| is -0.71 (p 0.01)
+  and with |horizontal centre error| +0.03 (p 0.94).
 * The paper's claim does NOT reproduce. The centre error is not smaller at the high-D view:
-  with the monitor's localisation error off (perception alone) both views are within ~0.5 cm
-  horizontally, the low-D view no worse (0.30 vs 0.37 cm in the benchmark), and every grasp
-  from both views succeeds (10/10 and 10/10). D is the
-  inverse generalised variance of the DIMENSION samples within one view: it measures their
-  precision, not the accuracy of the centre (a consistently wrong estimate has a high D: the
-  high-D view's width is biased ~0.4 cm low with a tiny spread), and it cannot see the
-  localisation error, which is drawn once per visit and is the same for every frame. With
-  the default 5 mm / 5 mrad localisation error the benchmark's grasp failures come from that
-  draw at either view, not from the view's D.
+  with the monitor's localisation error off (perception alone) both views are within ~0.4 cm
+  horizontally, the low-D view no worse (0.34 vs 0.37 cm, 20 trials each in the benchmark),
+  and every grasp from both views succeeds (20/20 and 20/20). D is the inverse generalised
+  variance of the DIMENSION samples within one view: it measures their precision, not the
+  accuracy of the centre (a consistently wrong estimate has a high D: the high-D view's width
+  is biased ~0.4 cm low with a tiny spread), and it cannot see the localisation error, which
+  is drawn once per visit and is the same for every frame.
+* With the default 5 mm / 5 mrad localisation error (40 trials each) the high-D view
+  succeeds 36/40 and the low-D view 32/40 (one-sided Fisher p = 0.17), at the same centre
+  error (0.92 vs 0.93 cm): the low-D view's ~4 deg yaw error (1 deg at the high-D view) widens the box across the
+  fingers by ~0.4 cm more and so takes ~0.2 cm of the 1 cm clearance on each side. That is the
+  only route from D to grasp success seen here, and it is small.
 
 The localisation error is switched off here because it is view-independent noise that would
 turn a 4-trial comparison of views into a coin flip; the benchmark reports both settings.

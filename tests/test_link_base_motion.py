@@ -134,8 +134,9 @@ def test_cancel_stops_the_base(slow):
     handle.cancel()
     assert handle.join(1.0), "move did not end after cancel"
     assert handle.result().state is CommandState.CANCELLED
-    snap = fw.snapshot()
-    assert snap.state == "STOP" and not np.any(snap.wheel_speeds_radps)
+    # STOP is on the wire when the move ends; the firmware reads it from the pty a moment later.
+    assert wait_until(lambda: fw.snapshot().state == "STOP", timeout_s=1.0), "the base did not stop"
+    assert not np.any(fw.snapshot().wheel_speeds_radps)
     before = global_pose_of(fw)
     time.sleep(0.1)
     assert global_pose_of(fw) == before

@@ -158,13 +158,16 @@ def sample_log_det(samples: np.ndarray, unit_scale: float = 100.0, covariance: s
     Returns:
         (log det S in (unit)^2k, natural log; n used). For MCD, n is the size of the
         reweighted support, the samples that the final estimate is computed from.
+
+    Raises:
+        DegenerateSamples: the covariance is singular.
     """
-    from behaviours.shape_samples import covariance_matrix
+    from behaviours.shape_samples import DegenerateSamples, covariance_matrix
 
     cov, n = covariance_matrix(np.asarray(samples, dtype=float) * unit_scale, covariance)
     sign, logdet = np.linalg.slogdet(np.atleast_2d(cov))
     if sign <= 0:
-        raise ValueError("sample covariance is singular; samples are degenerate")
+        raise DegenerateSamples("sample covariance is singular: the samples do not vary in some direction")
     return float(logdet), int(n)
 
 

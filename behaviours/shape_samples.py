@@ -16,6 +16,14 @@ from sklearn.covariance import MinCovDet
 _QUARTER = np.pi / 2.0
 
 
+class DegenerateSamples(ValueError):
+    """The samples do not vary in some direction (singular covariance): D is undefined.
+
+    Seen when an estimator repeats itself exactly, e.g. on a frozen camera stream or a
+    noise-free simulated image.
+    """
+
+
 def reference_yaw(yaws_rad: np.ndarray) -> float:
     """Circular mean of yaws modulo 90 deg, radians in [-pi/4, pi/4).
 
@@ -100,7 +108,10 @@ def robust_covariance(
     """
     x = np.asarray(samples, dtype=float)
     k = x.shape[1]
-    mcd = MinCovDet(random_state=random_state, support_fraction=support_fraction).fit(x)
+    try:
+        mcd = MinCovDet(random_state=random_state, support_fraction=support_fraction).fit(x)
+    except ValueError as exc:  # sklearn refuses a support whose covariance is zero
+        raise DegenerateSamples(f"robust covariance: {exc}") from None
     c = stats.chi2.ppf(cutoff, k)
     keep = mcd.mahalanobis(x) < c
     if np.count_nonzero(keep) <= k + 1:  # degenerate fit: fall back to MCD's own estimate
@@ -119,6 +130,7 @@ def covariance_matrix(samples: np.ndarray, method: str = "sample") -> tuple[np.n
 
     Raises:
         ValueError: too few samples or an unknown method.
+        DegenerateSamples: "mcd" on samples whose majority does not vary.
     """
     x = np.asarray(samples, dtype=float)
     if x.ndim != 2 or x.shape[0] <= x.shape[1]:

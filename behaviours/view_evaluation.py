@@ -119,6 +119,9 @@ def assess_view(policy: ViewPolicy, samples_m: np.ndarray, yaws_rad: np.ndarray)
         policy: the rule and its parameters.
         samples_m: (n, 3) samples (L1, L2, L3) in capture order, metres.
         yaws_rad: (n,) yaw of each sample's L1 edge, radians.
+
+    Raises:
+        DegenerateSamples: the samples do not vary in some direction, so D has no interval.
     """
     x = np.asarray(samples_m, dtype=float)
     yaws = np.asarray(yaws_rad, dtype=float)

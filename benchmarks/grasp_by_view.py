@@ -231,7 +231,7 @@ class Grasp:
 
     Attributes:
         success: the world says the manipulator holds the box.
-        reason: the driver's or planner's reason when it did not.
+        reason: the GraspShortEdge leaf's feedback message when it did not.
         closing_offset_m: true box centre minus tool point along the closing axis at the grip, metres.
     """
 

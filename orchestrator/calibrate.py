@@ -38,8 +38,9 @@ def suggest_threshold(views: list[dict]) -> tuple[float, str]:
     good as the best passes with confidence, a typical one does not. The paper set its
     threshold by eye from the same kind of evaluation ("considering exploration costs").
     """
+    views = [v for v in views if "d_optimality" in v]  # degenerate views have no D
     if len(views) < 2:
-        raise ValueError("need at least two views to suggest a threshold")
+        raise ValueError("need at least two views with a D to suggest a threshold")
     best = max(views, key=lambda v: v["ci95"][0])
     median = statistics.median(v["d_optimality"] for v in views)
     low = best["ci95"][0]
@@ -54,6 +55,9 @@ def table(views: list[dict]) -> str:
     """The evaluation as printed lines."""
     lines = [f"{'alpha deg':>9s} {'n':>5s} {'D cm^-6':>11s} {'95% interval':>25s} {'log10 D':>8s}"]
     for v in views:
+        if "d_optimality" not in v:
+            lines.append(f"{v['alpha_deg']:9.1f} {v['n_samples']:5d} degenerate: {v['reason']}")
+            continue
         lo, hi = v["ci95"]
         lines.append(f"{v['alpha_deg']:9.1f} {v['n_samples']:5d} {v['d_optimality']:11.4g} {f'[{lo:.3g}, {hi:.3g}]':>25s} {v['log10_d']:8.2f}")
     return "\n".join(lines)

@@ -201,8 +201,8 @@ def _calibrate(args: argparse.Namespace) -> int:
     else:
         result = _run_on_zenoh(args, site, kwargs)
     views = result.report.get("viewpoints", [])
-    if result.outcome != "SUCCESS" or len(views) < 2:
-        print(f"spotter calibrate: evaluation did not complete: {result.failure_reason or 'fewer than two views'}", file=sys.stderr)
+    if result.outcome != "SUCCESS" or sum("d_optimality" in v for v in views) < 2:
+        print(f"spotter calibrate: evaluation did not complete: {result.failure_reason or 'fewer than two views with a D'}", file=sys.stderr)
         return 1
     threshold, why = suggest_threshold(views)
     figures = _plots({**result.report, "view_search": {"threshold": threshold}}, record)
@@ -316,6 +316,9 @@ class _Printer:
             print(py_trees.display.unicode_tree(root, show_status=True))
         views = report.get("viewpoints", [])
         for v in views[self.views_printed:]:
+            if v["decision"] == "degenerate":
+                print(f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  degenerate: {v['reason']}")
+                continue
             mark = "above" if v["above_threshold"] else "below"
             print(f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  D={v['d_optimality']:.4g} cm^-6  (log10 {v['log10_d']:.2f}, {mark} threshold)")
         self.views_printed = len(views)

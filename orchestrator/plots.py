@@ -18,7 +18,7 @@ CM_PER_M = 100.0
 
 def plot_d_by_view(report: dict, path: Path, *, title: str = "") -> Path:
     """D-optimality (cm^-6, log scale) per visited view with 95 % intervals and the threshold."""
-    views = report.get("viewpoints") or []
+    views = [v for v in report.get("viewpoints") or [] if "d_optimality" in v]  # degenerate views have no D
     fig, ax = plt.subplots(figsize=(7, 4))
     if views:
         alphas = [v["alpha_deg"] for v in views]

@@ -72,7 +72,8 @@ class StubScenario:
         monitor_start, manipulator_start: initial base poses, global frame.
         camera_to_base: monitor camera pose in its base frame (T_cm).
         d_profile: view angle (deg, from the monitor's initial bearing to the target) -> D in cm^-6;
-            a view gets the value of the nearest listed angle.
+            a view gets the value of the nearest listed angle; ``math.inf`` repeats one sample
+            (an estimator that does not vary, as on a frozen stream).
         default_d: D for views when ``d_profile`` is empty, cm^-6.
         grasp_failure: when set, grasps fail with this reason.
         grasp_failure_times: how many grasps fail that way (None: all of them).

@@ -50,6 +50,27 @@ def test_sweep_fails_naming_the_best_view_when_none_crosses():
     assert len(t.report["viewpoints"]) == 36
 
 
+def test_view_whose_samples_do_not_vary_is_recorded_degenerate_and_the_sweep_goes_on():
+    t = _tree(d_profile={0: math.inf, 10: 1e8})  # inf: the stub repeats one sample, like a frozen estimator
+    for tick in range(1, 9):
+        t.tick()
+        assert t.status("sweep_viewpoints") is (Status.SUCCESS if tick == 8 else Status.RUNNING), f"tick {tick}"
+        if tick == 4:
+            assert "view 0 deg: degenerate samples" in t.leaf("sweep_viewpoints").feedback_message
+    first, second = t.report["viewpoints"]
+    assert first["decision"] == "degenerate" and not first["above_threshold"] and "d_optimality" not in first
+    assert "singular" in first["reason"]
+    assert second["above_threshold"] and t.report["chosen_viewpoint"]["alpha_deg"] == 10.0
+
+
+def test_sweep_fails_naming_a_frozen_stream_when_every_view_is_degenerate():
+    t = _tree(d_profile={0: math.inf})
+    assert t.run() is Status.FAILURE
+    sweep = t.leaf("sweep_viewpoints")
+    assert sweep.feedback_message == "all 36 views gave degenerate samples (estimates that do not vary): is the camera stream frozen?"
+    assert t.status("grasp_short_edge") is Status.INVALID
+
+
 def test_paper_tree_succeeds_places_at_vacant_spot_b_and_verifies():
     t = _tree()
     assert t.run() is Status.SUCCESS

@@ -9,7 +9,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
-from behaviours.shape_samples import canonicalise
+from behaviours.shape_samples import DegenerateSamples, canonicalise
 from behaviours.view_evaluation import COVARIANCES, CRITERIA, RULES, ViewAssessment, ViewPolicy, assess_view
 from behaviours.view_search import ViewRecord as SearchRecord
 from behaviours.view_search import best_view, circle_travel_m, plan_view_angles
@@ -107,7 +107,7 @@ class SweepViewpoints(RobotLeaf):
         self.bearing0 = bearing_rad(self.target.centre, self.start_pose)
         self.camera_to_base = self.driver.camera_to_base()
         self.records: list[dict] = []
-        self.assessments: list[tuple[ShapeSampleBatch, ViewAssessment]] = []
+        self.assessments: list[tuple[ShapeSampleBatch, ViewAssessment] | None] = []  # None: degenerate view
         self.bearings: list[float] = []
         self.visited: list[float] = []
         self._report()
@@ -130,16 +130,23 @@ class SweepViewpoints(RobotLeaf):
             self.batch = None
             return self._collect_more()
         self.batch = merge_batches(self.batch, result.value)
-        verdict = assess_view(self.policy, self.batch.array_m(), np.asarray(self.batch.yaws_rad))
-        if verdict is None:
-            return self._collect_more()
-        self._record(verdict)
         alpha = self._alpha_deg(self.view)
-        if verdict.above:
-            return self._succeed_with(len(self.assessments) - 1, threshold_met=True)
+        try:
+            verdict = assess_view(self.policy, self.batch.array_m(), np.asarray(self.batch.yaws_rad))
+        except DegenerateSamples as exc:
+            # One view whose estimates do not vary says nothing about the others: note it and go on.
+            self._record_degenerate(str(exc))
+            outcome = f"view {alpha:g} deg: degenerate samples ({exc})"
+        else:
+            if verdict is None:
+                return self._collect_more()
+            self._record(verdict)
+            if verdict.above:
+                return self._succeed_with(len(self.assessments) - 1, threshold_met=True)
+            outcome = f"view {alpha:g} deg: {verdict.decision} (D = {verdict.criteria.d_optimality:.3g})"
         if self.view + 1 < len(self.bearings):
             self._go_to(self.view + 1)
-            return self.running(f"view {alpha:g} deg: {verdict.decision} (D = {verdict.criteria.d_optimality:.3g}); next view")
+            return self.running(outcome + "; next view")
         return self._no_view_above()
 
     # -- phases --------------------------------------------------------------------------
@@ -173,14 +180,19 @@ class SweepViewpoints(RobotLeaf):
         return Status.RUNNING
 
     def _no_view_above(self) -> Status:
-        records = [SearchRecord(bearing_rad=b, d_lower=a.interval.ci_low, d_point=a.criteria.d_optimality) for b, (_, a) in zip(self.visited, self.assessments)]
-        best = best_view(records)
-        self.best_index = best.index
-        r = self.records[best.index]
+        # visited[i], records[i] and assessments[i] describe the i-th view; degenerate ones have no assessment.
+        usable = [i for i, a in enumerate(self.assessments) if a is not None]
+        if not usable:
+            raise LeafFailure(f"all {len(self.records)} views gave degenerate samples (estimates that do not vary): "
+                              "is the camera stream frozen?")
+        records = [SearchRecord(bearing_rad=self.visited[i], d_lower=self.assessments[i][1].interval.ci_low,
+                                d_point=self.assessments[i][1].criteria.d_optimality) for i in usable]
+        self.best_index = usable[best_view(records).index]
+        r = self.records[self.best_index]
         summary = f"no view of {len(self.records)} decided above {self.policy.criterion} >= {self.policy.threshold:.3g}; best lower 95% bound {r['ci95'][0]:.3g} at {r['alpha_deg']:g} deg"
         if self.on_no_view == "fail":
             raise LeafFailure(summary)
-        bearing = self.visited[best.index]
+        bearing = self.visited[self.best_index]
         pose = viewpoint_pose(self.target.centre, bearing, radius_m=self.radius_m, camera_forward_m=self.camera_to_base.x_m)
         self.visited.append(bearing)
         self.send(f"moving to best view {r['alpha_deg']:g} deg", self.driver.move_base(pose))
@@ -230,6 +242,18 @@ class SweepViewpoints(RobotLeaf):
             "dims_percentiles_m": {
                 name: np.percentile(verdict.samples_m[:, i], [0, 25, 50, 75, 100]).tolist() for i, name in enumerate(("L1", "L2", "L3"))
             },
+        })
+        self._report()
+
+    def _record_degenerate(self, reason: str) -> None:
+        self.assessments.append(None)
+        self.records.append({
+            "alpha_deg": self._alpha_deg(self.view),
+            "bearing_deg": math.degrees(self.bearings[self.view]),
+            "n_samples": len(self.batch.samples_m),
+            "decision": "degenerate",
+            "reason": reason,
+            "above_threshold": False,
         })
         self._report()
 

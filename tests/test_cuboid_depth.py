@@ -77,3 +77,13 @@ def test_box_hidden_behind_a_taller_nearer_object_is_a_missed_frame_not_an_inval
     colour, depth = scene.render([box, bottle])
     est = DepthCuboidEstimator(plane=scene.support_plane())
     assert est.estimate(frame(colour, depth, D435_848), gt_detection(scene, box, 2)) is None
+
+
+def test_taller_object_behind_the_box_inside_its_detection_box_is_left_out_of_the_fit():
+    scene, x = scene_at_range(D435_848, pitch_deg=20.0, range_m=1.0)
+    box = Box(x, 0.0, 0.08, 0.07, 0.125, 0.3)
+    behind = Box(x + 0.15, 0.0, 0.06, 0.06, 0.205, 0.0)
+    colour, depth = scene.render([box, behind])
+    e = DepthCuboidEstimator(plane=scene.support_plane()).estimate(
+        frame(colour, noisy(depth, D435_848.fx_px, np.random.default_rng(3)), D435_848), gt_detection(scene, box, 2))
+    assert abs(e.length_m - 0.08) < 0.01 and abs(e.width_m - 0.07) < 0.01 and abs(e.height_m - 0.125) < 0.01

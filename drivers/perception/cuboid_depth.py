@@ -86,6 +86,29 @@ def _box_px(detection: Detection, intr: CameraIntrinsics, grow: float = 0.0) -> 
     return x1, y1, x2, y2
 
 
+def largest_footprint_cluster(uv_m: np.ndarray, cell_m: float = 0.01, min_points_per_cell: int = 2) -> np.ndarray:
+    """Mask of the points in the largest connected footprint region (plane coordinates, metres).
+
+    A detection box also holds whatever stands behind or beside the object; on the table plane
+    those points form separate regions. Points are binned into ``cell_m`` cells, cells with
+    fewer than ``min_points_per_cell`` points are dropped (flying pixels would otherwise bridge
+    the gap between objects), and cv2.connectedComponents labels the rest (8-connected).
+    """
+    if len(uv_m) == 0:
+        return np.zeros(0, dtype=bool)
+    ij = ((uv_m - uv_m.min(axis=0)) * (1.0 / cell_m)).astype(np.int32)  # non-negative: truncation is floor
+    cols, rows = ij.max(axis=0) + 1
+    cell = ij[:, 1] * cols + ij[:, 0]
+    counts = np.bincount(cell, minlength=rows * cols).reshape(rows, cols)
+    n, labels = cv2.connectedComponents((counts >= min_points_per_cell).astype(np.uint8), connectivity=8)
+    if n <= 2:  # background and at most one region: nothing to separate
+        return np.ones(len(uv_m), dtype=bool)
+    label = labels.ravel()[cell]
+    sizes = np.bincount(label, minlength=n)
+    sizes[0] = 0  # background: sparse cells
+    return label == int(np.argmax(sizes))
+
+
 def _extent(values: np.ndarray) -> tuple[float, float]:
     """Ends of a uniform distribution from its 2nd and 98th percentiles (noise-robust)."""
     lo, hi = np.percentile(values, (2.0, 98.0))
@@ -103,6 +126,8 @@ class DepthCuboidEstimator:
         ring: How far the plane-fitting ring extends around the box, as a fraction of its size.
         min_points: Fewest object points for a fit.
         top_band_m: Half-thickness of the band of heights taken as the top face, metres.
+        cluster_cell_m: Cell size of the footprint clustering that keeps the largest region
+            above the plane (other objects inside the box are dropped), metres.
         min_edge_m: Shortest edge of a fit, metres; a shorter one is degenerate (seen when
             a nearer, taller object hides the box: its side faces' extents cross) and the frame
             is a miss rather than an invalid estimate.
@@ -112,7 +137,8 @@ class DepthCuboidEstimator:
     method = "depth"
 
     def __init__(self, plane: SupportPlane | None = None, min_height_m: float = 0.008, max_height_m: float = 0.6,
-                 ring: float = 0.3, min_points: int = 80, top_band_m: float = 0.012, min_edge_m: float = 0.005,
+                 ring: float = 0.3, min_points: int = 80, top_band_m: float = 0.012, cluster_cell_m: float = 0.01,
+                 min_edge_m: float = 0.005,
                  frame_id: str = "monitor/camera") -> None:
         self.plane = plane
         self.min_height_m = min_height_m
@@ -120,6 +146,7 @@ class DepthCuboidEstimator:
         self.ring = ring
         self.min_points = min_points
         self.top_band_m = top_band_m
+        self.cluster_cell_m = cluster_cell_m
         self.min_edge_m = min_edge_m
         self.frame_id = frame_id
 
@@ -155,6 +182,10 @@ class DepthCuboidEstimator:
         pts, h = pts[keep], h[keep]
         e1, e2 = plane.basis()
         uv = np.stack([pts @ e1, pts @ e2], axis=1)
+        main = largest_footprint_cluster(uv, self.cluster_cell_m)
+        if main.sum() < self.min_points:
+            return None
+        pts, h, uv = pts[main], h[main], uv[main]
 
         top_ref = float(np.percentile(h, 98.0))
         top = h > top_ref - 2 * self.top_band_m

@@ -86,13 +86,17 @@ def _box_px(detection: Detection, intr: CameraIntrinsics, grow: float = 0.0) -> 
     return x1, y1, x2, y2
 
 
-def largest_footprint_cluster(uv_m: np.ndarray, cell_m: float = 0.01, min_points_per_cell: int = 2) -> np.ndarray:
-    """Mask of the points in the largest connected footprint region (plane coordinates, metres).
+def drop_other_objects(uv_m: np.ndarray, cell_m: float = 0.01, min_points_per_cell: int = 2, min_region_points: int = 10) -> np.ndarray:
+    """Mask of the points that do not belong to another object's footprint (plane coordinates, metres).
 
     A detection box also holds whatever stands behind or beside the object; on the table plane
     those points form separate regions. Points are binned into ``cell_m`` cells, cells with
-    fewer than ``min_points_per_cell`` points are dropped (flying pixels would otherwise bridge
-    the gap between objects), and cv2.connectedComponents labels the rest (8-connected).
+    fewer than ``min_points_per_cell`` points are left out of the labelling (flying pixels would
+    otherwise bridge the gap between objects), and cv2.connectedComponents labels the rest
+    (8-connected). The largest region is the object; every other region of at least
+    ``min_region_points`` points is dropped. Points of sparse cells and specks (a few flying
+    pixels) stay, as they did before any labelling, so the fit does not flip between
+    frames with and without a speck: the extents' percentiles absorb them.
     """
     if len(uv_m) == 0:
         return np.zeros(0, dtype=bool)
@@ -101,12 +105,13 @@ def largest_footprint_cluster(uv_m: np.ndarray, cell_m: float = 0.01, min_points
     cell = ij[:, 1] * cols + ij[:, 0]
     counts = np.bincount(cell, minlength=rows * cols).reshape(rows, cols)
     n, labels = cv2.connectedComponents((counts >= min_points_per_cell).astype(np.uint8), connectivity=8)
-    if n <= 2:  # background and at most one region: nothing to separate
-        return np.ones(len(uv_m), dtype=bool)
     label = labels.ravel()[cell]
     sizes = np.bincount(label, minlength=n)
-    sizes[0] = 0  # background: sparse cells
-    return label == int(np.argmax(sizes))
+    sizes[0] = 0  # label 0: sparse cells
+    other = sizes >= min_region_points
+    other[0] = False
+    other[int(np.argmax(sizes))] = False
+    return ~other[label]
 
 
 def _extent(values: np.ndarray) -> tuple[float, float]:
@@ -126,8 +131,8 @@ class DepthCuboidEstimator:
         ring: How far the plane-fitting ring extends around the box, as a fraction of its size.
         min_points: Fewest object points for a fit.
         top_band_m: Half-thickness of the band of heights taken as the top face, metres.
-        cluster_cell_m: Cell size of the footprint clustering that keeps the largest region
-            above the plane (other objects inside the box are dropped), metres.
+        cluster_cell_m: Cell size of the footprint labelling that drops other objects inside
+            the box (:func:`drop_other_objects`), metres.
         min_edge_m: Shortest edge of a fit, metres; a shorter one is degenerate (seen when
             a nearer, taller object hides the box: its side faces' extents cross) and the frame
             is a miss rather than an invalid estimate.
@@ -182,7 +187,7 @@ class DepthCuboidEstimator:
         pts, h = pts[keep], h[keep]
         e1, e2 = plane.basis()
         uv = np.stack([pts @ e1, pts @ e2], axis=1)
-        main = largest_footprint_cluster(uv, self.cluster_cell_m)
+        main = drop_other_objects(uv, self.cluster_cell_m)
         if main.sum() < self.min_points:
             return None
         pts, h, uv = pts[main], h[main], uv[main]

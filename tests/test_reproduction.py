@@ -10,17 +10,16 @@ straddle check on the TRUE box).
 What the benchmark measured (seed 0, 12 views, 200 samples a view), and so what is asserted:
 
 * The lowest-D view is 330 deg, where the bottle in front hides part of the box: the depth
-  fit sees a narrower box (width ~4.9 cm of 7) whose yaw wanders (~6 deg), D ~8e4 cm^-6. The
-  highest-D view is face-on (210 deg without localisation error, 180 deg with it), D ~3e7.
+  fit sees a narrower box (width ~4.8 cm of 7) whose yaw is ~22 deg off, D ~6e4 to 1e5 cm^-6.
+  The highest-D view is face-on (210 deg without localisation error, 30 deg with it), D ~3e7.
 * Without localisation error (20 trials each): 20/20 grasps from the high-D view, 0/20 from the
-  low-D view; mean horizontal centre error 0.47 vs 1.46 cm.
-* With the default 5 mm / 5 mrad localisation error (40 trials each): 34/40 vs 6/40, 0.85 vs
-  1.67 cm.
+  low-D view; mean horizontal centre error 0.25 vs 1.70 cm.
+* With the default 5 mm / 5 mrad localisation error (40 trials each): 36/40 vs 0/40, 0.92 vs
+  1.90 cm.
 
-So the direction of the paper's result reproduces, by occlusion in this scene. The size does not:
-the paper's low-D centre error was 5.7 cm, ours 1.5 cm, and among the unoccluded views D does not
-rank the centre error (Spearman +0.14, p 0.66 over the profile); it ranks the yaw error (-0.62,
-p 0.03).
+So the paper's result reproduces here, by occlusion in this scene. Its size does not: the
+paper's low-D centre error was 5.7 cm, ours 1.7 cm; and among the views D does not rank the
+centre error (Spearman -0.13, p 0.68 over the profile), it ranks the yaw error (-0.79, p < 0.01).
 
 The localisation error is switched off here: it is view-independent noise that would turn a
 4-trial comparison into a coin flip; the benchmark reports both settings.

@@ -22,7 +22,7 @@ placement_spots:
   B: {x_m: 1.2, y_m: 0.8, z_m: 0.25}
 calibration:
   # The paper's threshold. `spotter calibrate --sim` (seed 0, bottle, 0/30/60/90 deg, 1000 samples)
-  # measured D = 1.28e6, 1.14e6, 2.05e5, 4.07e5 cm^-6 here and suggested 9.2e5: the same scale.
+  # measured D = 1.26e6, 5.29e5, 2.05e5, 4.07e5 cm^-6 here and suggested 7.1e5: the same scale.
   d_threshold_cm6: 1.0e6
 zenoh:
   prefix: spotter

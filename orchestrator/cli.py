@@ -316,7 +316,7 @@ class _Printer:
             print(py_trees.display.unicode_tree(root, show_status=True))
         views = report.get("viewpoints", [])
         for v in views[self.views_printed:]:
-            if v["decision"] == "degenerate":
+            if "d_optimality" not in v:  # a degenerate view
                 print(f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  degenerate: {v['reason']}")
                 continue
             mark = "above" if v["above_threshold"] else "below"

@@ -2,7 +2,8 @@
 
 Points inside the detection box are deprojected, the support plane (known, or fitted by RANSAC
 on a ring of pixels around the box) is removed, and the rest is described in plane
-coordinates. ``cv2.minAreaRect`` gives the initial footprint and yaw; because the hull of noisy
+coordinates, without the footprints of other objects that stand inside the box
+(:func:`drop_other_objects`). ``cv2.minAreaRect`` gives the initial footprint and yaw; because the hull of noisy
 points overestimates every side by ~2-3 sigma, each side is then placed robustly: at the median
 of the side-face points that see it, or, for hidden sides, by extrapolating the 2nd/98th
 percentiles of the top face (uniform-density assumption). Height is the median of the top band.
@@ -131,7 +132,7 @@ class DepthCuboidEstimator:
         ring: How far the plane-fitting ring extends around the box, as a fraction of its size.
         min_points: Fewest object points for a fit.
         top_band_m: Half-thickness of the band of heights taken as the top face, metres.
-        cluster_cell_m: Cell size of the footprint labelling that drops other objects inside
+        footprint_cell_m: Cell size of the footprint labelling that drops other objects inside
             the box (:func:`drop_other_objects`), metres.
         min_edge_m: Shortest edge of a fit, metres; a shorter one is degenerate (seen when
             a nearer, taller object hides the box: its side faces' extents cross) and the frame
@@ -142,16 +143,15 @@ class DepthCuboidEstimator:
     method = "depth"
 
     def __init__(self, plane: SupportPlane | None = None, min_height_m: float = 0.008, max_height_m: float = 0.6,
-                 ring: float = 0.3, min_points: int = 80, top_band_m: float = 0.012, cluster_cell_m: float = 0.01,
-                 min_edge_m: float = 0.005,
-                 frame_id: str = "monitor/camera") -> None:
+                 ring: float = 0.3, min_points: int = 80, top_band_m: float = 0.012, footprint_cell_m: float = 0.01,
+                 min_edge_m: float = 0.005, frame_id: str = "monitor/camera") -> None:
         self.plane = plane
         self.min_height_m = min_height_m
         self.max_height_m = max_height_m
         self.ring = ring
         self.min_points = min_points
         self.top_band_m = top_band_m
-        self.cluster_cell_m = cluster_cell_m
+        self.footprint_cell_m = footprint_cell_m
         self.min_edge_m = min_edge_m
         self.frame_id = frame_id
 
@@ -187,10 +187,10 @@ class DepthCuboidEstimator:
         pts, h = pts[keep], h[keep]
         e1, e2 = plane.basis()
         uv = np.stack([pts @ e1, pts @ e2], axis=1)
-        main = drop_other_objects(uv, self.cluster_cell_m)
-        if main.sum() < self.min_points:
+        own = drop_other_objects(uv, self.footprint_cell_m)
+        if own.sum() < self.min_points:
             return None
-        pts, h, uv = pts[main], h[main], uv[main]
+        pts, h, uv = pts[own], h[own], uv[own]
 
         top_ref = float(np.percentile(h, 98.0))
         top = h > top_ref - 2 * self.top_band_m

@@ -65,7 +65,9 @@ class LeafContext:
             ContextError: unknown robot, wrong role, or a driver that lacks the role's methods.
         """
         if robot not in self.drivers:
-            raise ContextError(f"unknown robot '{robot}' (site has: {', '.join(sorted(self.drivers)) or 'none'})")
+            raise ContextError(
+                f"unknown robot '{robot}' (site has: {', '.join(sorted(self.drivers)) or 'none'})"
+            )
         if self.roles.get(robot) != role:
             raise ContextError(f"robot '{robot}' is a {self.roles.get(robot)}, expected a {role}")
         drv = self.drivers[robot]
@@ -82,4 +84,6 @@ class LeafContext:
         try:
             return self.spots[name]
         except KeyError:
-            raise ContextError(f"unknown placement spot '{name}' (site has: {', '.join(sorted(self.spots)) or 'none'})") from None
+            raise ContextError(
+                f"unknown placement spot '{name}' (site has: {', '.join(sorted(self.spots)) or 'none'})"
+            ) from None

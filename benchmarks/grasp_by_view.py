@@ -49,16 +49,16 @@ from py_trees.common import Status  # noqa: E402
 
 from behaviours.context import LeafContext  # noqa: E402
 from behaviours.leaves.grasp_short_edge import GraspShortEdge  # noqa: E402
-from behaviours.view_evaluation import ViewAssessment, ViewPolicy, assess_view  # noqa: E402
-from behaviours.viewpoints import bearing_rad, summarise_samples, viewpoint_pose  # noqa: E402
+from behaviours.viewpoint.assessment import ViewAssessment, ViewPolicy, assess_view  # noqa: E402
+from behaviours.viewpoint.circle_geometry import bearing_rad, summarise_samples, viewpoint_pose  # noqa: E402
 from drivers import frames  # noqa: E402
 from drivers.messages import CommandState, CuboidEstimate, Pose, Vector3, wrap_angle  # noqa: E402
 from orchestrator.site import Site, load_site  # noqa: E402
-from sim_stubs.scene import Scene, load_scene  # noqa: E402
-from sim_stubs.sim_manipulator import SimManipulator  # noqa: E402
-from sim_stubs.sim_monitor import SimMonitor  # noqa: E402
-from sim_stubs.sim_world import GripResult, SimObject, WorldSnapshot, WorldState  # noqa: E402
-from sim_stubs.world_server import GripRequest, ReleaseRequest  # noqa: E402
+from sim_stubs.sim.inprocess_world import InProcessWorld, build_world  # noqa: E402
+from sim_stubs.sim.manipulator import SimManipulator  # noqa: E402
+from sim_stubs.sim.monitor import SimMonitor  # noqa: E402
+from sim_stubs.sim.scene import Scene, load_scene  # noqa: E402
+from sim_stubs.sim.world import SimObject  # noqa: E402
 
 SCENE_PATH = ROOT / "sim_stubs" / "scenes" / "paper_lab.yaml"
 SITE_PATH = ROOT / "sites" / "sim_lab.yaml"
@@ -71,46 +71,12 @@ PAPER = {  # Kameyama et al. 2025 §5.2: D (cm^-6), successes of 10, mean |centr
     "low": {"d": 8203.0, "successes": 0, "trials": 10, "err_xy_cm": (1.48, 5.49)},
     "high": {"d": 392462.0, "successes": 8, "trials": 10, "err_xy_cm": (0.16, 0.14)},
 }
-LOCALISATION_SIGMA_M = 0.005  # SimMonitor's default localisation error per axis, metres (and radians of heading)
+LOCALISATION_SIGMA_M = (
+    0.005  # SimMonitor's default localisation error per axis, metres (and radians of heading)
+)
 MOVE_TIMEOUT_S = 60.0
 SAMPLE_TIMEOUT_S = 300.0
 GRASP_TIMEOUT_S = 120.0
-
-
-# --------------------------------------------------------------------------- the world
-def build_world(scene: Scene) -> WorldState:
-    """Ground truth from the scene (the logic of orchestrator.agent_process.serve_world)."""
-    objects = [
-        SimObject(name=c.name, label=c.label, shape=c.shape, length_m=c.length_m, width_m=c.width_m, height_m=c.height_m,
-                  x_m=s.x_m, y_m=s.y_m, z_m=s.z_m, yaw_rad=s.yaw_rad, colour_bgr=c.colour_bgr)
-        for c, s in zip(scene.objects, scene.initial_states())
-    ]
-    return WorldState(objects, {})
-
-
-class InProcessWorld:
-    """The WorldClient methods over a WorldState in this process (no Zenoh).
-
-    Also keeps the last grip request and result, so a trial can say why the fingers missed.
-    """
-
-    def __init__(self, state: WorldState) -> None:
-        self.state = state
-        self.last_grip: tuple[GripRequest, GripResult] | None = None
-
-    def snapshot(self) -> WorldSnapshot:
-        return self.state.snapshot(stamp_s=time.time())
-
-    def report_pose(self, robot: str, pose: Pose) -> None:
-        self.state.set_robot_pose(robot, pose)
-
-    def grip(self, request: GripRequest) -> GripResult:
-        result = self.state.grip(request.robot, tool_m=request.tool_m, closing_axis=request.closing_axis, opening_m=request.opening_m)
-        self.last_grip = (request, result)
-        return result
-
-    def release(self, request: ReleaseRequest) -> str | None:
-        return self.state.release(request.robot, centre_m=request.centre_m, support_z_m=request.support_z_m)
 
 
 @dataclass
@@ -139,22 +105,50 @@ class Lab:
         monitor_start = start(MONITOR)
         centre = Vector3(frame_id=site.frame_id, x_m=truth.x_m, y_m=truth.y_m, z_m=truth.z_m)
         return cls(
-            scene=scene, site=site, camera_to_base=mon.camera_to_base.to_pose(f"{MONITOR}/base"), monitor_start=monitor_start,
+            scene=scene,
+            site=site,
+            camera_to_base=mon.camera_to_base.to_pose(f"{MONITOR}/base"),
+            monitor_start=monitor_start,
             manipulator_start=start(MANIPULATOR),
-            arm_mount=man.arm.mount.to_pose(f"{MANIPULATOR}/base") if man.arm else Pose(frame_id=f"{MANIPULATOR}/base"),
-            truth=truth, bearing0_rad=bearing_rad(centre, monitor_start),
+            arm_mount=man.arm.mount.to_pose(f"{MANIPULATOR}/base")
+            if man.arm
+            else Pose(frame_id=f"{MANIPULATOR}/base"),
+            truth=truth,
+            bearing0_rad=bearing_rad(centre, monitor_start),
         )
 
-    def monitor(self, world: InProcessWorld, seed: int, time_scale: float, localisation_sigma_m: float = LOCALISATION_SIGMA_M) -> SimMonitor:
+    def monitor(
+        self,
+        world: InProcessWorld,
+        seed: int,
+        time_scale: float,
+        localisation_sigma_m: float = LOCALISATION_SIGMA_M,
+    ) -> SimMonitor:
         """A fresh simulated monitor at its start pose (render noise and localisation error seeded by ``seed``)."""
         p = self.site.robots[MONITOR].perception
-        return SimMonitor(name=MONITOR, world=world, scene=self.scene, start=self.monitor_start, camera_to_base=self.camera_to_base,
-                          detector=p.detector, cuboid_method=p.cuboid_method, support_height_m=self.scene.support_height_m(self.scene.objects[self.scene.object_index(TARGET)]),
-                          time_scale=time_scale, localisation_sigma_m=localisation_sigma_m, seed=seed)
+        return SimMonitor(
+            name=MONITOR,
+            world=world,
+            scene=self.scene,
+            start=self.monitor_start,
+            camera_to_base=self.camera_to_base,
+            detector=p.detector,
+            cuboid_method=p.cuboid_method,
+            support_height_m=self.scene.support_height_m(self.scene.objects[self.scene.object_index(TARGET)]),
+            time_scale=time_scale,
+            localisation_sigma_m=localisation_sigma_m,
+            seed=seed,
+        )
 
     def manipulator(self, world: InProcessWorld, time_scale: float) -> SimManipulator:
-        return SimManipulator(name=MANIPULATOR, world=world, start=self.manipulator_start, arm_mount=self.arm_mount, time_scale=time_scale,
-                              max_opening_m=self.max_opening_m)
+        return SimManipulator(
+            name=MANIPULATOR,
+            world=world,
+            start=self.manipulator_start,
+            arm_mount=self.arm_mount,
+            time_scale=time_scale,
+            max_opening_m=self.max_opening_m,
+        )
 
     @property
     def max_opening_m(self) -> float:
@@ -162,8 +156,15 @@ class Lab:
 
     def view_pose(self, alpha_deg: float) -> Pose:
         """Base pose putting the camera RADIUS_M from the true box centre at view angle alpha (degrees)."""
-        centre = Vector3(frame_id=self.site.frame_id, x_m=self.truth.x_m, y_m=self.truth.y_m, z_m=self.truth.z_m)
-        return viewpoint_pose(centre, self.bearing0_rad + math.radians(alpha_deg), radius_m=RADIUS_M, camera_forward_m=self.camera_to_base.x_m)
+        centre = Vector3(
+            frame_id=self.site.frame_id, x_m=self.truth.x_m, y_m=self.truth.y_m, z_m=self.truth.z_m
+        )
+        return viewpoint_pose(
+            centre,
+            self.bearing0_rad + math.radians(alpha_deg),
+            radius_m=RADIUS_M,
+            camera_forward_m=self.camera_to_base.x_m,
+        )
 
 
 # --------------------------------------------------------------------------- perception at one view
@@ -219,7 +220,9 @@ def sample_view(lab: Lab, monitor: SimMonitor, alpha_deg: float, policy: ViewPol
         return ViewSample(alpha_deg, None, None, detected, "assess_view wanted more samples")
     # SweepViewpoints._succeed_with, then SharePose's object_global.
     cuboid = summarise_samples(batch, verdict.samples_m, verdict.yaws_rad)
-    T_cG = frames.matrix_from_pose(batch.observer_pose) @ frames.matrix_from_pose(monitor.driver.camera_to_base())
+    T_cG = frames.matrix_from_pose(batch.observer_pose) @ frames.matrix_from_pose(
+        monitor.driver.camera_to_base()
+    )
     estimate = frames.cuboid_from_camera(cuboid, T_cG, batch.observer_pose.frame_id)
     return ViewSample(alpha_deg, verdict, estimate, detected)
 
@@ -240,17 +243,31 @@ class Grasp:
     closing_offset_m: float | None = None
 
 
-def grasp_from(lab: Lab, world: InProcessWorld, manipulator: SimManipulator, estimate: CuboidEstimate) -> Grasp:
+def grasp_from(
+    lab: Lab, world: InProcessWorld, manipulator: SimManipulator, estimate: CuboidEstimate
+) -> Grasp:
     """Tick the production GraspShortEdge leaf on the simulated manipulator until it ends.
 
     The leaf plans in the base frame, drives to the arm's base pose and grasps; the world's
     straddle check on the TRUE box decides whether anything is held.
     """
-    context = LeafContext(drivers={MANIPULATOR: manipulator.driver}, roles={MANIPULATOR: "manipulator"}, arms=lab.site.arms())
+    context = LeafContext(
+        drivers={MANIPULATOR: manipulator.driver}, roles={MANIPULATOR: "manipulator"}, arms=lab.site.arms()
+    )
     leaf = GraspShortEdge(name="grasp_short_edge", context=context)
-    leaf.setup_ports(port_remappings={"robot": "/benchmark/robot", "object": "/benchmark/object", "max_opening_m": "/benchmark/max_opening_m"})
+    leaf.setup_ports(
+        port_remappings={
+            "robot": "/benchmark/robot",
+            "object": "/benchmark/object",
+            "max_opening_m": "/benchmark/max_opening_m",
+        }
+    )
     writer = py_trees.blackboard.Client(name="grasp_by_view")
-    for key, value in (("/benchmark/robot", MANIPULATOR), ("/benchmark/object", estimate), ("/benchmark/max_opening_m", lab.max_opening_m)):
+    for key, value in (
+        ("/benchmark/robot", MANIPULATOR),
+        ("/benchmark/object", estimate),
+        ("/benchmark/max_opening_m", lab.max_opening_m),
+    ):
         writer.register_key(key, access=py_trees.common.Access.WRITE)
         writer.set(key, value)
     tree = py_trees.trees.BehaviourTree(leaf)
@@ -282,7 +299,11 @@ class Trial:
     def centre_error_m(self, truth: SimObject) -> np.ndarray | None:
         """Estimate minus truth (x, y, z), global frame, metres."""
         e = self.view.estimate
-        return None if e is None else np.array([e.centre.x_m - truth.x_m, e.centre.y_m - truth.y_m, e.centre.z_m - truth.z_m])
+        return (
+            None
+            if e is None
+            else np.array([e.centre.x_m - truth.x_m, e.centre.y_m - truth.y_m, e.centre.z_m - truth.z_m])
+        )
 
 
 @dataclass
@@ -307,7 +328,15 @@ def parse_views(spec: str) -> list[float]:
     return [float(v) for v in spec.split(",")]
 
 
-def d_profile(lab: Lab, alphas: list[float], policy: ViewPolicy, seed: int, time_scale: float, sigma_m: float = LOCALISATION_SIGMA_M, log=print) -> list[ViewSample]:
+def d_profile(
+    lab: Lab,
+    alphas: list[float],
+    policy: ViewPolicy,
+    seed: int,
+    time_scale: float,
+    sigma_m: float = LOCALISATION_SIGMA_M,
+    log=print,
+) -> list[ViewSample]:
     """(a): sample every view once with one monitor, in order."""
     world = InProcessWorld(build_world(lab.scene))
     monitor = lab.monitor(world, seed, time_scale, sigma_m)
@@ -336,7 +365,14 @@ def choose_views(profile: list[ViewSample]) -> tuple[ViewSample, ViewSample]:
     return high, low
 
 
-def run_trial(lab: Lab, alpha_deg: float, policy: ViewPolicy, seed: int, time_scale: float, sigma_m: float = LOCALISATION_SIGMA_M) -> Trial:
+def run_trial(
+    lab: Lab,
+    alpha_deg: float,
+    policy: ViewPolicy,
+    seed: int,
+    time_scale: float,
+    sigma_m: float = LOCALISATION_SIGMA_M,
+) -> Trial:
     """(b): fresh world, monitor and manipulator; sample at the view; grasp from the estimate."""
     world = InProcessWorld(build_world(lab.scene))
     monitor = lab.monitor(world, seed, time_scale, sigma_m)
@@ -354,8 +390,16 @@ def run_trial(lab: Lab, alpha_deg: float, policy: ViewPolicy, seed: int, time_sc
     return Trial(seed, view, grasp)
 
 
-def run_experiment(*, alphas: list[float], trials: int, samples: int, seed: int, time_scale: float = 20.0,
-                   sigma_m: float = LOCALISATION_SIGMA_M, log=print) -> tuple[Lab, list[ViewSample], list[ViewResult]]:
+def run_experiment(
+    *,
+    alphas: list[float],
+    trials: int,
+    samples: int,
+    seed: int,
+    time_scale: float = 20.0,
+    sigma_m: float = LOCALISATION_SIGMA_M,
+    log=print,
+) -> tuple[Lab, list[ViewSample], list[ViewResult]]:
     """The whole experiment; returns the lab, the profile and [high-D result, low-D result].
 
     Trial k uses seed ``seed * 1000 + 1 + k`` at both views (paired render noise and
@@ -411,8 +455,12 @@ def summarise(lab: Lab, r: ViewResult) -> Summary:
         mean_abs_err_m=np.mean(np.abs(errs), axis=0) if len(errs) else np.full(3, math.nan),
         mean_err_m=np.mean(errs, axis=0) if len(errs) else np.full(3, math.nan),
         mean_horizontal_err_m=float(np.mean(np.hypot(errs[:, 0], errs[:, 1]))) if len(errs) else math.nan,
-        dims_m=np.mean([[e.length_m, e.width_m, e.height_m] for e in est], axis=0) if est else np.full(3, math.nan),
-        mean_abs_yaw_err_rad=float(np.mean([abs(yaw_error_rad(e, lab.truth)) for e in est])) if est else math.nan,
+        dims_m=np.mean([[e.length_m, e.width_m, e.height_m] for e in est], axis=0)
+        if est
+        else np.full(3, math.nan),
+        mean_abs_yaw_err_rad=float(np.mean([abs(yaw_error_rad(e, lab.truth)) for e in est]))
+        if est
+        else math.nan,
         reasons=reasons,
     )
 
@@ -421,7 +469,10 @@ def fisher_one_sided(k1: int, n1: int, k2: int, n2: int) -> float:
     """P(at least k1 of the k1 + k2 successes fall in group 1 | margins): Fisher's exact test, one-sided."""
     k, n = k1 + k2, n1 + n2
     total = math.comb(n, k)
-    return sum(math.comb(n1, i) * math.comb(n2, k - i) for i in range(k1, min(n1, k) + 1) if 0 <= k - i <= n2) / total
+    return (
+        sum(math.comb(n1, i) * math.comb(n2, k - i) for i in range(k1, min(n1, k) + 1) if 0 <= k - i <= n2)
+        / total
+    )
 
 
 def _one_line(text: str) -> str:
@@ -437,11 +488,16 @@ def _profile_line(lab: Lab, v: ViewSample) -> str:
     if v.assessment is None:
         return f"  profile alpha {v.alpha_deg:5.0f} deg: no samples ({_one_line(v.reason)[:160]})"
     e = v.estimate
-    err = np.array([e.centre.x_m - lab.truth.x_m, e.centre.y_m - lab.truth.y_m, e.centre.z_m - lab.truth.z_m]) * CM
+    err = (
+        np.array([e.centre.x_m - lab.truth.x_m, e.centre.y_m - lab.truth.y_m, e.centre.z_m - lab.truth.z_m])
+        * CM
+    )
     dims = np.array([e.length_m, e.width_m, e.height_m]) * CM
-    return (f"  profile alpha {v.alpha_deg:5.0f} deg: D {v.assessment.criteria.d_optimality:9.3g} cm^-6, fitted {v.detected_fraction * 100:5.1f} % of frames, "
-            f"centre err ({err[0]:+.2f}, {err[1]:+.2f}, {err[2]:+.2f}) cm, dims {dims[0]:.2f} x {dims[1]:.2f} x {dims[2]:.2f} cm, "
-            f"yaw err {math.degrees(yaw_error_rad(e, lab.truth)):+.1f} deg")
+    return (
+        f"  profile alpha {v.alpha_deg:5.0f} deg: D {v.assessment.criteria.d_optimality:9.3g} cm^-6, fitted {v.detected_fraction * 100:5.1f} % of frames, "
+        f"centre err ({err[0]:+.2f}, {err[1]:+.2f}, {err[2]:+.2f}) cm, dims {dims[0]:.2f} x {dims[1]:.2f} x {dims[2]:.2f} cm, "
+        f"yaw err {math.degrees(yaw_error_rad(e, lab.truth)):+.1f} deg"
+    )
 
 
 def _trial_line(lab: Lab, label: str, alpha: float, k: int, t: Trial) -> str:
@@ -449,30 +505,44 @@ def _trial_line(lab: Lab, label: str, alpha: float, k: int, t: Trial) -> str:
     if err is None:
         return f"  {label:6s} alpha {alpha:5.0f} trial {k}: no estimate ({_one_line(t.view.reason)[:160]})"
     g = t.grasp
-    off = "" if g is None or g.closing_offset_m is None else f", tool off-centre across fingers {g.closing_offset_m * CM:+.2f} cm"
-    return (f"  {label:6s} alpha {alpha:5.0f} trial {k}: D {t.view.assessment.criteria.d_optimality:9.3g}, err ({err[0] * CM:+.2f}, {err[1] * CM:+.2f}, {err[2] * CM:+.2f}) cm, "
-            f"yaw err {math.degrees(yaw_error_rad(t.view.estimate, lab.truth)):+.1f} deg -> {'HELD' if g and g.success else 'missed'}{off}"
-            + ("" if g is None or g.success else f" [{g.reason[:90]}]"))
+    off = (
+        ""
+        if g is None or g.closing_offset_m is None
+        else f", tool off-centre across fingers {g.closing_offset_m * CM:+.2f} cm"
+    )
+    return (
+        f"  {label:6s} alpha {alpha:5.0f} trial {k}: D {t.view.assessment.criteria.d_optimality:9.3g}, err ({err[0] * CM:+.2f}, {err[1] * CM:+.2f}, {err[2] * CM:+.2f}) cm, "
+        f"yaw err {math.degrees(yaw_error_rad(t.view.estimate, lab.truth)):+.1f} deg -> {'HELD' if g and g.success else 'missed'}{off}"
+        + ("" if g is None or g.success else f" [{g.reason[:90]}]")
+    )
 
 
-def print_report(lab: Lab, profile: list[ViewSample], results: list[ViewResult], wall_s: float, args: argparse.Namespace) -> None:
+def print_report(
+    lab: Lab, profile: list[ViewSample], results: list[ViewResult], wall_s: float, args: argparse.Namespace
+) -> None:
     t = lab.truth
     print()
-    print(f"Grasp by view: '{TARGET}' {t.length_m * CM:.1f} x {t.width_m * CM:.1f} x {t.height_m * CM:.1f} cm at "
-          f"({t.x_m:.2f}, {t.y_m:.2f}) m, yaw {math.degrees(t.yaw_rad):.1f} deg; camera {RADIUS_M:.1f} m from the box; "
-          f"{args.samples} samples per view; seed {args.seed}; monitor localisation sigma {args.localisation_sigma * CM:.1f} cm; "
-          f"detector {lab.site.robots[MONITOR].perception.detector}, cuboid method {lab.site.robots[MONITOR].perception.cuboid_method}")
+    print(
+        f"Grasp by view: '{TARGET}' {t.length_m * CM:.1f} x {t.width_m * CM:.1f} x {t.height_m * CM:.1f} cm at "
+        f"({t.x_m:.2f}, {t.y_m:.2f}) m, yaw {math.degrees(t.yaw_rad):.1f} deg; camera {RADIUS_M:.1f} m from the box; "
+        f"{args.samples} samples per view; seed {args.seed}; monitor localisation sigma {args.localisation_sigma * CM:.1f} cm; "
+        f"detector {lab.site.robots[MONITOR].perception.detector}, cuboid method {lab.site.robots[MONITOR].perception.cuboid_method}"
+    )
     ok = [v for v in profile if v.assessment is not None]
-    print(f"D profile ({len(ok)}/{len(profile)} views sampled): "
-          + ", ".join(f"{v.alpha_deg:.0f}:{v.assessment.criteria.d_optimality:.2g}" for v in ok))
+    print(
+        f"D profile ({len(ok)}/{len(profile)} views sampled): "
+        + ", ".join(f"{v.alpha_deg:.0f}:{v.assessment.criteria.d_optimality:.2g}" for v in ok)
+    )
     if len(ok) >= 4:
         d = [v.assessment.criteria.d_optimality for v in ok]
         centre = [math.hypot(v.estimate.centre.x_m - t.x_m, v.estimate.centre.y_m - t.y_m) for v in ok]
         yaw = [abs(yaw_error_rad(v.estimate, t)) for v in ok]
         rc, pc = spearmanr(d, centre)
         ry, py = spearmanr(d, yaw)
-        print(f"Across the profile's views, Spearman rank correlation of D with |horizontal centre error| {rc:+.2f} (p {pc:.2f}), "
-              f"with |yaw error| {ry:+.2f} (p {py:.2f}); the paper's claim predicts both negative")
+        print(
+            f"Across the profile's views, Spearman rank correlation of D with |horizontal centre error| {rc:+.2f} (p {pc:.2f}), "
+            f"with |yaw error| {ry:+.2f} (p {py:.2f}); the paper's claim predicts both negative"
+        )
     print()
     hdr = f"{'':22s} {'alpha':>6s} {'D (cm^-6)':>11s} {'success':>8s} {'|err| X/Y/Z (cm)':>20s} {'bias X/Y/Z (cm)':>21s} {'dims L1xL2xL3 (cm)':>20s} {'|yaw err|':>9s}"
     print(hdr)
@@ -480,16 +550,24 @@ def print_report(lab: Lab, profile: list[ViewSample], results: list[ViewResult],
     for r in results:
         s = summarise(lab, r)
         e, b, d = s.mean_abs_err_m * CM, s.mean_err_m * CM, s.dims_m * CM
-        print(f"{'sim ' + r.label:22s} {s.alpha_deg:6.0f} {s.d_profile:11.3g} {s.successes:>3d}/{s.trials:<4d} {e[0]:6.2f}/{e[1]:5.2f}/{e[2]:5.2f}     "
-              f"{b[0]:+6.2f}/{b[1]:+5.2f}/{b[2]:+5.2f}     {d[0]:5.2f} x {d[1]:4.2f} x {d[2]:5.2f}  {math.degrees(s.mean_abs_yaw_err_rad):6.1f} deg")
+        print(
+            f"{'sim ' + r.label:22s} {s.alpha_deg:6.0f} {s.d_profile:11.3g} {s.successes:>3d}/{s.trials:<4d} {e[0]:6.2f}/{e[1]:5.2f}/{e[2]:5.2f}     "
+            f"{b[0]:+6.2f}/{b[1]:+5.2f}/{b[2]:+5.2f}     {d[0]:5.2f} x {d[1]:4.2f} x {d[2]:5.2f}  {math.degrees(s.mean_abs_yaw_err_rad):6.1f} deg"
+        )
         print(f"{'  (D over trials, median)':22s} {'':6s} {s.d_trials_median:11.3g}")
         p = PAPER["high" if r.label.startswith("high") else "low"]
-        print(f"{'paper ' + r.label:22s} {'':>6s} {p['d']:11.4g} {p['successes']:>3d}/{p['trials']:<4d} {p['err_xy_cm'][0]:6.2f}/{p['err_xy_cm'][1]:5.2f}/  -")
-    print(f"{'truth':22s} {'':6s} {'':11s} {'':8s} {'':20s} {'':21s} {t.length_m * CM:5.2f} x {t.width_m * CM:4.2f} x {t.height_m * CM:5.2f}")
+        print(
+            f"{'paper ' + r.label:22s} {'':>6s} {p['d']:11.4g} {p['successes']:>3d}/{p['trials']:<4d} {p['err_xy_cm'][0]:6.2f}/{p['err_xy_cm'][1]:5.2f}/  -"
+        )
+    print(
+        f"{'truth':22s} {'':6s} {'':11s} {'':8s} {'':20s} {'':21s} {t.length_m * CM:5.2f} x {t.width_m * CM:4.2f} x {t.height_m * CM:5.2f}"
+    )
     print()
     hi, lo = (summarise(lab, r) for r in results)
-    print(f"One-sided Fisher exact p (high-D view succeeds more often): {fisher_one_sided(hi.successes, hi.trials, lo.successes, lo.trials):.3f}; "
-          f"mean horizontal centre error high/low: {hi.mean_horizontal_err_m * CM:.2f}/{lo.mean_horizontal_err_m * CM:.2f} cm")
+    print(
+        f"One-sided Fisher exact p (high-D view succeeds more often): {fisher_one_sided(hi.successes, hi.trials, lo.successes, lo.trials):.3f}; "
+        f"mean horizontal centre error high/low: {hi.mean_horizontal_err_m * CM:.2f}/{lo.mean_horizontal_err_m * CM:.2f} cm"
+    )
     for r in results:
         s = summarise(lab, r)
         if s.reasons:
@@ -502,15 +580,30 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=10, help="grasp trials per view")
     ap.add_argument("--samples", type=int, default=200, help="shape samples per view visit")
     ap.add_argument("--seed", type=int, default=0, help="base seed (profile: seed; trial k: seed*1000+1+k)")
-    ap.add_argument("--views", default="0:360:30", help="view angles alpha, degrees: start:stop:step or a comma list")
-    ap.add_argument("--time-scale", type=float, default=20.0, help="simulated seconds per wall second (bases, firmware)")
-    ap.add_argument("--localisation-sigma", type=float, default=LOCALISATION_SIGMA_M,
-                    help="monitor localisation error per axis, metres (and radians of heading); 0 isolates perception")
+    ap.add_argument(
+        "--views", default="0:360:30", help="view angles alpha, degrees: start:stop:step or a comma list"
+    )
+    ap.add_argument(
+        "--time-scale", type=float, default=20.0, help="simulated seconds per wall second (bases, firmware)"
+    )
+    ap.add_argument(
+        "--localisation-sigma",
+        type=float,
+        default=LOCALISATION_SIGMA_M,
+        help="monitor localisation error per axis, metres (and radians of heading); 0 isolates perception",
+    )
     ap.add_argument("--quiet", action="store_true", help="only the final table")
     args = ap.parse_args(argv)
     t0 = time.monotonic()
-    lab, profile, results = run_experiment(alphas=parse_views(args.views), trials=args.trials, samples=args.samples, seed=args.seed,
-                                           time_scale=args.time_scale, sigma_m=args.localisation_sigma, log=None if args.quiet else print)
+    lab, profile, results = run_experiment(
+        alphas=parse_views(args.views),
+        trials=args.trials,
+        samples=args.samples,
+        seed=args.seed,
+        time_scale=args.time_scale,
+        sigma_m=args.localisation_sigma,
+        log=None if args.quiet else print,
+    )
     print_report(lab, profile, results, time.monotonic() - t0, args)
     return 0
 

@@ -18,13 +18,13 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from drivers.camera_types import CameraIntrinsics  # noqa: E402
+from drivers.hardware.software_camera import SoftwareCamera  # noqa: E402
 from drivers.perception.cuboid_depth import DepthCuboidEstimator  # noqa: E402
 from drivers.perception.cuboid_monocular import MonocularCuboidEstimator  # noqa: E402
 from drivers.perception.tabletop_detector import TabletopDetector  # noqa: E402
 from drivers.perception.yolo_onnx import Letterbox, decode, letterbox  # noqa: E402
-from drivers.realsense_camera import CameraIntrinsics  # noqa: E402
-from drivers.software_camera import SoftwareCamera  # noqa: E402
-from sim_stubs.render_analytic import Box, Cylinder, TableScene, d435_depth_rms_m  # noqa: E402
+from sim_stubs.sim.analytic_scene import Box, Cylinder, TableScene, d435_depth_rms_m  # noqa: E402
 
 DEPTH_TARGET_FPS = 60.0
 MONO_TARGET_FPS = 30.0
@@ -76,11 +76,17 @@ def bench(width, height, fx):
     det = min(dets, key=lambda d: d.box.x1_px)  # the box (left of the cylinder)
     yolo_out = _yolo_output(rng)
     lb = Letterbox(1.0, 0.0, 0.0)
-    rows["YOLO letterbox + blob (640x640)"] = _time(lambda: cv2.dnn.blobFromImage(letterbox(colour)[0], 1 / 255, swapRB=True))
-    rows["YOLO decode + NMS (v8, 8400x84)"] = _time(lambda: lb.to_image(decode(yolo_out, "yolov8")[0], width, height))
+    rows["YOLO letterbox + blob (640x640)"] = _time(
+        lambda: cv2.dnn.blobFromImage(letterbox(colour)[0], 1 / 255, swapRB=True)
+    )
+    rows["YOLO decode + NMS (v8, 8400x84)"] = _time(
+        lambda: lb.to_image(decode(yolo_out, "yolov8")[0], width, height)
+    )
     depth_est = DepthCuboidEstimator()
     rows["depth cuboid fit (own ring RANSAC)"] = _time(lambda: depth_est.fit(frame, det))
-    rows["depth cuboid fit (detector's plane)"] = _time(lambda: depth_est.fit(frame, det, plane=tabletop.last_plane))
+    rows["depth cuboid fit (detector's plane)"] = _time(
+        lambda: depth_est.fit(frame, det, plane=tabletop.last_plane)
+    )
     mono = MonocularCuboidEstimator(scene.support_plane())
     rows["monocular cuboid fit"] = _time(lambda: mono.fit(frame, det), n=30)
     n_prop = mono.fit(frame, det).info["n_proposals"]
@@ -111,15 +117,28 @@ def main():
     print(f"{'stage':48s}" + "".join(f"{f'{w}x{h}':>12s}" for w, h, _ in results))
     for name in names:
         print(f"{name:48s}" + "".join(f"{r[0][name] * 1000:12.2f}" for r in results.values()))
-    print(f"{'monocular time per proposal (us)':48s}" + "".join(f"{r[0]['monocular cuboid fit'] / r[1] * 1e6:12.1f}" for r in results.values()))
+    print(
+        f"{'monocular time per proposal (us)':48s}"
+        + "".join(f"{r[0]['monocular cuboid fit'] / r[1] * 1e6:12.1f}" for r in results.values())
+    )
     print(f"{'monocular proposals per fit':48s}" + "".join(f"{r[1]:12d}" for r in results.values()))
     print()
-    print(f"{'chain':48s}" + "".join(f"{f'{w}x{h}':>12s}" for w, h, _ in results) + f"{'target':>10s}{'ratio@848':>11s}")
+    print(
+        f"{'chain':48s}"
+        + "".join(f"{f'{w}x{h}':>12s}" for w, h, _ in results)
+        + f"{'target':>10s}{'ratio@848':>11s}"
+    )
     r848 = results[(848, 480, 607.0)]
-    print(f"{'depth chain fps (capture+tabletop+fit)':48s}" + "".join(f"{r[2]:12.1f}" for r in results.values())
-          + f"{DEPTH_TARGET_FPS:10.0f}{r848[2] / DEPTH_TARGET_FPS:11.2f}")
-    print(f"{'monocular chain fps (capture+decode+mono fit)':48s}" + "".join(f"{r[3]:12.1f}" for r in results.values())
-          + f"{MONO_TARGET_FPS:10.0f}{r848[3] / MONO_TARGET_FPS:11.2f}")
+    print(
+        f"{'depth chain fps (capture+tabletop+fit)':48s}"
+        + "".join(f"{r[2]:12.1f}" for r in results.values())
+        + f"{DEPTH_TARGET_FPS:10.0f}{r848[2] / DEPTH_TARGET_FPS:11.2f}"
+    )
+    print(
+        f"{'monocular chain fps (capture+decode+mono fit)':48s}"
+        + "".join(f"{r[3]:12.1f}" for r in results.values())
+        + f"{MONO_TARGET_FPS:10.0f}{r848[3] / MONO_TARGET_FPS:11.2f}"
+    )
 
 
 if __name__ == "__main__":

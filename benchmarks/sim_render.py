@@ -4,12 +4,12 @@ Run: ``python benchmarks/sim_render.py [--no-malloc-tuning]``. For the paper_lab
 the monitor's camera 1 m from the bottle (bearings swept around it), times at 424x240, 640x480
 and 848x480:
 
-* render: the noisy RGB-D ray cast alone (:class:`sim_stubs.rgbd_renderer.RGBDRenderer`);
+* render: the noisy RGB-D ray cast alone (:class:`sim_stubs.sim.rgbd_renderer.RGBDRenderer`);
 * read: :meth:`SimCamera.read`, i.e. render + pyrealsense2 software device + syncer + ``rs.align``;
 * chain: read + :class:`SimLabelDetector` + the production depth cuboid estimator on the bottle.
 
 ``--no-malloc-tuning`` leaves glibc's malloc as it is (see
-:func:`sim_stubs.rgbd_renderer.keep_freed_memory`).
+:func:`sim_stubs.sim.rgbd_renderer.keep_freed_memory`).
 """
 
 from __future__ import annotations
@@ -25,11 +25,13 @@ import numpy as np  # noqa: E402
 
 from drivers.messages import Pose  # noqa: E402
 from drivers.perception.cuboid_estimator import make_estimator  # noqa: E402
-from sim_stubs.rgbd_renderer import RGBDRenderer  # noqa: E402
-from sim_stubs.scene import load_scene  # noqa: E402
-from sim_stubs.sim_camera import SimCamera, SimLabelDetector, camera_in_world, support_plane  # noqa: E402
+from sim_stubs.sim.camera import SimCamera, SimLabelDetector, camera_in_world, support_plane  # noqa: E402
+from sim_stubs.sim.rgbd_renderer import RGBDRenderer  # noqa: E402
+from sim_stubs.sim.scene import load_scene  # noqa: E402
 
-SCENE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "sim_stubs", "scenes", "paper_lab.yaml")
+SCENE = os.path.join(
+    os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "sim_stubs", "scenes", "paper_lab.yaml"
+)
 #: sites/sim_lab.yaml's monitor camera_to_base.
 CAMERA_TO_BASE = Pose(frame_id="monitor/base", x_m=0.10, z_m=0.45, roll_rad=-1.5707963, yaw_rad=-1.5707963)
 #: (width_px, height_px, fx_px): D435 colour-aligned modes.
@@ -43,7 +45,12 @@ def _views(target_m: np.ndarray, n: int) -> list[np.ndarray]:
     for k in range(n):
         b = math.pi / 2 + math.radians(180.0 * k / n - 90.0)
         d = 1.0 + CAMERA_TO_BASE.x_m
-        base = Pose(frame_id="map", x_m=target_m[0] + d * math.cos(b), y_m=target_m[1] + d * math.sin(b), yaw_rad=b + math.pi)
+        base = Pose(
+            frame_id="map",
+            x_m=target_m[0] + d * math.cos(b),
+            y_m=target_m[1] + d * math.sin(b),
+            yaw_rad=b + math.pi,
+        )
         out.append(camera_in_world(base, CAMERA_TO_BASE))
     return out
 
@@ -62,8 +69,16 @@ def _ms(fn, n: int) -> tuple[float, float]:
 
 
 def bench(scene, width: int, height: int, fx: float, tune: bool) -> dict[str, tuple[float, float]]:
-    cam_cfg = scene.camera.model_copy(update={"width_px": width, "height_px": height, "fx_px": fx, "fy_px": fx,
-                                              "cx_px": width / 2, "cy_px": height / 2})
+    cam_cfg = scene.camera.model_copy(
+        update={
+            "width_px": width,
+            "height_px": height,
+            "fx_px": fx,
+            "fy_px": fx,
+            "cx_px": width / 2,
+            "cy_px": height / 2,
+        }
+    )
     sc = scene.model_copy(update={"camera": cam_cfg})
     states = sc.initial_states()
     bottle = sc.object_centre_m("bottle")
@@ -88,8 +103,11 @@ def bench(scene, width: int, height: int, fx: float, tune: bool) -> dict[str, tu
         def chain(k):
             pose["k"] = k
             f = cam.read()
-            est = make_estimator("depth", plane=support_plane(views[k % N], sc.tables[0].height_m),
-                                 min_points=max(20, int(80 * width * height / (848 * 480))))
+            est = make_estimator(
+                "depth",
+                plane=support_plane(views[k % N], sc.tables[0].height_m),
+                min_points=max(20, int(80 * width * height / (848 * 480))),
+            )
             for d in det.detect(f, "bottle")[:1]:
                 est.estimate(f, d)
 
@@ -102,9 +120,13 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     scene = load_scene(SCENE)
-    print(f"paper_lab, monitor camera 1 m from the bottle, {N} views, one core, malloc tuning {'on' if tune else 'off'}")
+    print(
+        f"paper_lab, monitor camera 1 m from the bottle, {N} views, one core, malloc tuning {'on' if tune else 'off'}"
+    )
     print("ms/frame as median (10th percentile); frames/s from the median")
-    print(f"{'mode':>9} | {'render ms':>13} | {'read ms':>13} | {'chain ms':>13} | {'render fps':>10} | {'read fps':>8} | {'chain fps':>9}")
+    print(
+        f"{'mode':>9} | {'render ms':>13} | {'read ms':>13} | {'chain ms':>13} | {'render fps':>10} | {'read fps':>8} | {'chain fps':>9}"
+    )
     for w, h, fx in MODES:
         r = bench(scene, w, h, fx, tune)
         cells = " | ".join(f"{r[k][0]:5.2f} ({r[k][1]:5.2f})" for k in ("render", "read", "chain"))

@@ -29,14 +29,14 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from behaviours.stopping_rule import Decision, SequentialDRule  # noqa: E402
-from behaviours.view_search import (  # noqa: E402
+from behaviours.viewpoint.search_plan import (  # noqa: E402
     ViewRecord,
     best_view,
     circle_travel_m,
     fold_beta,
     plan_view_angles,
 )
+from behaviours.viewpoint.stopping_rule import Decision, SequentialDRule  # noqa: E402
 
 SD_M = np.array([0.002, 0.0015, 0.001])
 CORR = np.array([[1.0, 0.3, 0.1], [0.3, 1.0, 0.2], [0.1, 0.2, 1.0]])
@@ -120,7 +120,11 @@ def decision_tables(trials: int, seed: int, pool: Pool) -> None:
                 rows["1000/mean"].append(f"{CAP / ns.mean():7.1f}")
             t = len(results[(v, name, RATIOS[0])][0])
             for metric, cells in rows.items():
-                print(f"{name:8s} {metric:10s} " + " ".join(cells) + (f"   ({t} trials)" if metric == "mean n" else ""))
+                print(
+                    f"{name:8s} {metric:10s} "
+                    + " ".join(cells)
+                    + (f"   ({t} trials)" if metric == "mean n" else "")
+                )
 
 
 # Synthetic D(beta): log10 D peaks ``peak`` decades above the threshold at beta* = 35 deg off
@@ -153,22 +157,34 @@ def one_search(task):
             if records[-1].accepted:
                 break
         choice = best_view(records)
-        path = [r.bearing_rad for r in records] + ([] if choice.threshold_met else [choice.record.bearing_rad])
-        out.append((len(records), circle_travel_m(path, radius_m, start_rad=bearing), samples, choice.threshold_met))
+        path = [r.bearing_rad for r in records] + (
+            [] if choice.threshold_met else [choice.record.bearing_rad]
+        )
+        out.append(
+            (len(records), circle_travel_m(path, radius_m, start_rad=bearing), samples, choice.threshold_met)
+        )
     return np.array(out, dtype=float)
 
 
 def search_table(trials: int, seed: int, pool: Pool, step_deg: float = 10.0, radius_m: float = 1.5) -> None:
     keys = [(p, s) for p in PROFILES for s in ("sweep", "symmetric")]
-    res = pool.map(one_search, [(s, p, trials, seed + i, step_deg, radius_m) for i, (p, s) in enumerate(keys)])
-    print(f"\n== view search over random yaws and start bearings ({trials} trials, step {step_deg:g} deg, "
-          f"radius {radius_m} m, D(beta) peak at {math.degrees(BETA_STAR):g} deg, seq-iz per view; "
-          f"travel includes the approach and the fallback move)")
-    print(f"{'profile':12s} {'strategy':10s} {'views mean':>10s} {'views p95':>10s} {'travel m':>9s} "
-          f"{'travel p95':>10s} {'samples':>8s} {'met':>6s}")
+    res = pool.map(
+        one_search, [(s, p, trials, seed + i, step_deg, radius_m) for i, (p, s) in enumerate(keys)]
+    )
+    print(
+        f"\n== view search over random yaws and start bearings ({trials} trials, step {step_deg:g} deg, "
+        f"radius {radius_m} m, D(beta) peak at {math.degrees(BETA_STAR):g} deg, seq-iz per view; "
+        f"travel includes the approach and the fallback move)"
+    )
+    print(
+        f"{'profile':12s} {'strategy':10s} {'views mean':>10s} {'views p95':>10s} {'travel m':>9s} "
+        f"{'travel p95':>10s} {'samples':>8s} {'met':>6s}"
+    )
     for (profile, name), r in zip(keys, res):
-        print(f"{profile:12s} {name:10s} {r[:, 0].mean():10.2f} {np.percentile(r[:, 0], 95):10.0f} {r[:, 1].mean():9.2f} "
-              f"{np.percentile(r[:, 1], 95):10.2f} {r[:, 2].mean():8.0f} {r[:, 3].mean():6.2f}")
+        print(
+            f"{profile:12s} {name:10s} {r[:, 0].mean():10.2f} {np.percentile(r[:, 0], 95):10.0f} {r[:, 1].mean():9.2f} "
+            f"{np.percentile(r[:, 1], 95):10.2f} {r[:, 2].mean():8.0f} {r[:, 3].mean():6.2f}"
+        )
 
 
 def main(argv=None) -> None:

@@ -20,17 +20,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import zenoh  # noqa: E402
 
-from drivers.zenoh_client import ZenohMonitorClient  # noqa: E402
-from drivers.zenoh_config import ZenohSettings, client_config, router_config  # noqa: E402
-from drivers.zenoh_wire import RobotState  # noqa: E402
+from drivers.zenoh.client import ZenohMonitorClient  # noqa: E402
+from drivers.zenoh.config import ZenohSettings, client_config, router_config  # noqa: E402
+from drivers.zenoh.wire import RobotState  # noqa: E402
 
 
 def _bare_peer(settings_json: str) -> None:
     settings = ZenohSettings.model_validate_json(settings_json)
     with zenoh.open(client_config(settings)) as s:
+
         def echo(q):
             with q:
                 q.reply(q.key_expr, q.payload.to_bytes() if q.payload else b"")
+
         qa = s.declare_queryable("bench/echo", echo)
         pub = s.declare_publisher("bench/stream")
         token = s.liveliness().declare_token("bench/alive")
@@ -42,13 +44,15 @@ def _bare_peer(settings_json: str) -> None:
 
 
 def _agent(settings_json: str) -> None:
-    from drivers.zenoh_agent import RobotAgent
-    from sim_stubs.stub_world import StubDelays, StubWorld, paper_lab_scenario
+    from drivers.zenoh.agent import RobotAgent
+    from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
 
     settings = ZenohSettings.model_validate_json(settings_json)
     world = StubWorld(paper_lab_scenario(delays=StubDelays(detect=1)))
     with zenoh.open(client_config(settings)) as s:
-        agent = RobotAgent(s, prefix="spotter", name="monitor", role="monitor", driver=world.monitor, state_rate_hz=100.0)
+        agent = RobotAgent(
+            s, prefix="spotter", name="monitor", role="monitor", driver=world.monitor, state_rate_hz=100.0
+        )
         agent.start()
         time.sleep(120)
 
@@ -67,14 +71,25 @@ def main() -> None:
     settings = ZenohSettings(router=f"tcp/127.0.0.1:{args.port}")
     ctx = mp.get_context("spawn")
     with zenoh.open(router_config(settings)) as s:
-        procs = [ctx.Process(target=_bare_peer, args=(settings.model_dump_json(),), daemon=True), ctx.Process(target=_agent, args=(settings.model_dump_json(),), daemon=True)]
+        procs = [
+            ctx.Process(target=_bare_peer, args=(settings.model_dump_json(),), daemon=True),
+            ctx.Process(target=_agent, args=(settings.model_dump_json(),), daemon=True),
+        ]
         for p in procs:
             p.start()
         try:
             arrivals: list[float] = []
-            sub = s.declare_subscriber("bench/stream", lambda smp: arrivals.append(time.time() - json.loads(smp.payload.to_bytes())["t"]))
+            sub = s.declare_subscriber(
+                "bench/stream",
+                lambda smp: arrivals.append(time.time() - json.loads(smp.payload.to_bytes())["t"]),
+            )
             states: list[float] = []
-            sub2 = s.declare_subscriber("spotter/monitor/state", lambda smp: states.append(time.time() - RobotState.model_validate_json(smp.payload.to_bytes()).stamp_s))
+            sub2 = s.declare_subscriber(
+                "spotter/monitor/state",
+                lambda smp: states.append(
+                    time.time() - RobotState.model_validate_json(smp.payload.to_bytes()).stamp_s
+                ),
+            )
             client = ZenohMonitorClient(s, prefix="spotter", name="monitor")
             client.connect(30.0)
             while not list(s.get("bench/echo", payload=b"x", timeout=1.0)):
@@ -105,7 +120,9 @@ def main() -> None:
     print(f"{'agent command round trip (detect: accept+work+result)':58s} {_stats(cmd)}")
     print(f"{'bare put -> subscriber, one way':58s} {_stats(arrivals)}")
     print(f"{'agent state stream, one way (stamp -> callback)':58s} {_stats(states)}")
-    print(f"ratio agent/bare command round trip (median): {statistics.median(cmd) / statistics.median(bare):.1f}x")
+    print(
+        f"ratio agent/bare command round trip (median): {statistics.median(cmd) / statistics.median(bare):.1f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -290,14 +290,18 @@ def inverse_kinematics(
         cos3 = (dist**2 - UPPER_ARM_M**2 - FOREARM_M**2) / (2.0 * UPPER_ARM_M * FOREARM_M)
         theta3 = -math.acos(max(-1.0, min(1.0, cos3)))
         theta2 = wrap_angle(
-            math.atan2(z_w, r_w) - math.atan2(FOREARM_M * math.sin(theta3), UPPER_ARM_M + FOREARM_M * math.cos(theta3))
+            math.atan2(z_w, r_w)
+            - math.atan2(FOREARM_M * math.sin(theta3), UPPER_ARM_M + FOREARM_M * math.cos(theta3))
         )
         theta4 = wrap_angle(phi - theta2 - theta3)
         for theta5 in _roll_candidates(theta1, phi, c):
             q = np.array([theta1, theta2, theta3, theta4, theta5])
             violations = joint_limit_violations(q)
             if violations:
-                refusals.append(f"J1 branch {math.degrees(theta1):.1f}°, J5 {math.degrees(theta5):.1f}°: " + ", ".join(violations))
+                refusals.append(
+                    f"J1 branch {math.degrees(theta1):.1f}°, J5 {math.degrees(theta5):.1f}°: "
+                    + ", ".join(violations)
+                )
             else:
                 solutions.append(q)
 
@@ -435,7 +439,9 @@ def base_pose_for_grasp(
             continue
         good = [q for q in sols if within_limits(q, margin_rad=margin_rad) and abs(q[0]) < 1e-9]
         if not good:
-            last_reason = f"solutions at reach {reach:.3f} m are within {math.degrees(margin_rad):.1f}° of a limit"
+            last_reason = (
+                f"solutions at reach {reach:.3f} m are within {math.degrees(margin_rad):.1f}° of a limit"
+            )
             continue
         yaw_base = wrap_angle(approach_yaw_rad - math.pi / 2.0)
         heading = np.array([math.cos(approach_yaw_rad), math.sin(approach_yaw_rad)])
@@ -443,7 +449,11 @@ def base_pose_for_grasp(
         mount = rotation_rpy(0.0, 0.0, yaw_base)[:2, :2] @ np.asarray(arm_mount_xy_m, dtype=float)
         base_xy = arm_xy - mount
         return GraspBasePose(
-            x_m=float(base_xy[0]), y_m=float(base_xy[1]), yaw_rad=yaw_base, reach_m=float(reach), joints_rad=good[0]
+            x_m=float(base_xy[0]),
+            y_m=float(base_xy[1]),
+            yaw_rad=yaw_base,
+            reach_m=float(reach),
+            joints_rad=good[0],
         )
     raise UnreachableError(
         f"no base distance gives a {approach} grasp at height {object_height_z:.3f} m "

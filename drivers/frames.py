@@ -100,7 +100,9 @@ def cuboid_from_camera(cuboid: CuboidEstimate, matrix: np.ndarray, frame_id: str
     return _retarget(cuboid, matrix, frame_id, length_dir)
 
 
-def _retarget(cuboid: CuboidEstimate, matrix: np.ndarray, frame_id: str, length_dir: np.ndarray) -> CuboidEstimate:
+def _retarget(
+    cuboid: CuboidEstimate, matrix: np.ndarray, frame_id: str, length_dir: np.ndarray
+) -> CuboidEstimate:
     centre = transform_point(cuboid.centre, matrix, frame_id)
     d = matrix[:3, :3] @ length_dir
     yaw = wrap_angle(math.atan2(d[1], d[0]))

@@ -116,14 +116,18 @@ class ShapeSampleBatch(Message):
     yaws_rad: list[float] = Field(description="Per-frame yaw of the L1 edge, radians.")
     centres_m: list[tuple[float, float, float]] = Field(description="Per-frame centre (x, y, z), metres.")
     stamps_s: list[float] = Field(description="Per-frame capture times, seconds.")
-    observer_pose: Pose = Field(description="Pose of the observing robot's base in the global frame at capture.")
+    observer_pose: Pose = Field(
+        description="Pose of the observing robot's base in the global frame at capture."
+    )
 
     @model_validator(mode="after")
     def _lengths_match(self) -> ShapeSampleBatch:
         n = len(self.samples_m)
         for name in ("yaws_rad", "centres_m", "stamps_s"):
             if len(getattr(self, name)) != n:
-                raise ValueError(f"{name} has {len(getattr(self, name))} entries, expected {n} (one per sample)")
+                raise ValueError(
+                    f"{name} has {len(getattr(self, name))} entries, expected {n} (one per sample)"
+                )
         return self
 
     def array_m(self) -> np.ndarray:
@@ -151,7 +155,9 @@ class GraspCommand(Message):
     """A grasp for the manipulator, expressed in its base frame at the time of the command."""
 
     object_centre: Vector3 = Field(description="Object centre in the manipulator base frame, metres.")
-    approach_yaw_rad: float = Field(description="Heading of the approach direction in the base frame, radians.")
+    approach_yaw_rad: float = Field(
+        description="Heading of the approach direction in the base frame, radians."
+    )
     closing_width_m: float = Field(gt=0.0, description="Object extent across the fingers, metres.")
     object_height_m: float = Field(gt=0.0, description="Object height, metres.")
 
@@ -159,7 +165,9 @@ class GraspCommand(Message):
 class PlaceCommand(Message):
     """Put the held object down at a point given in the manipulator base frame."""
 
-    target: Vector3 = Field(description="Where the object's base centre goes, manipulator base frame, metres.")
+    target: Vector3 = Field(
+        description="Where the object's base centre goes, manipulator base frame, metres."
+    )
 
 
 class CommandState(str, enum.Enum):
@@ -208,6 +216,8 @@ class ObjectObservation(Message):
     """
 
     cuboid: CuboidEstimate = Field(description="Cuboid in the monitor's camera frame.")
-    observer_pose: Pose = Field(description="Monitor base pose in the global frame when the samples were taken.")
+    observer_pose: Pose = Field(
+        description="Monitor base pose in the global frame when the samples were taken."
+    )
     camera_to_base: Pose = Field(description="Static camera pose in the monitor base frame (T_cm).")
     n_samples: int = Field(ge=1, description="Shape samples the cuboid summarises.")

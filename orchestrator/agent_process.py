@@ -12,8 +12,8 @@ from pathlib import Path
 
 import zenoh
 
-from drivers.zenoh_agent import RobotAgent
-from drivers.zenoh_config import client_config
+from drivers.zenoh.agent import RobotAgent
+from drivers.zenoh.config import client_config
 from orchestrator.errors import UserError
 from orchestrator.site import Site, load_site
 
@@ -26,7 +26,7 @@ def _until_signalled() -> threading.Event:
 
 
 def _scene(path: Path):
-    from sim_stubs.scene import SceneError, load_scene
+    from sim_stubs.sim.scene import SceneError, load_scene
 
     try:
         return load_scene(path)
@@ -36,19 +36,33 @@ def _scene(path: Path):
 
 def serve_world(args: argparse.Namespace) -> int:
     """The simulated world: ground truth served over Zenoh to the agents' simulated hardware."""
-    from sim_stubs.sim_world import SimObject, WorldState
-    from sim_stubs.world_server import WorldServer
+    from sim_stubs.sim.world import SimObject, WorldState
+    from sim_stubs.sim.world_server import WorldServer
 
     site, scene = load_site(args.site), _scene(args.scene)
     objects = [
-        SimObject(name=c.name, label=c.label, shape=c.shape, length_m=c.length_m, width_m=c.width_m, height_m=c.height_m,
-                  x_m=s.x_m, y_m=s.y_m, z_m=s.z_m, yaw_rad=s.yaw_rad, colour_bgr=c.colour_bgr)
+        SimObject(
+            name=c.name,
+            label=c.label,
+            shape=c.shape,
+            length_m=c.length_m,
+            width_m=c.width_m,
+            height_m=c.height_m,
+            x_m=s.x_m,
+            y_m=s.y_m,
+            z_m=s.z_m,
+            yaw_rad=s.yaw_rad,
+            colour_bgr=c.colour_bgr,
+        )
         for c, s in zip(scene.objects, scene.initial_states())
     ]
     done = _until_signalled()
     with zenoh.open(client_config(site.zenoh)) as session:
         server = WorldServer(session, WorldState(objects, {}), prefix=site.zenoh.prefix)
-        print(f"spotter sim-world: serving scene {scene.name} ({len(objects)} objects, seed {args.seed})", flush=True)
+        print(
+            f"spotter sim-world: serving scene {scene.name} ({len(objects)} objects, seed {args.seed})",
+            flush=True,
+        )
         done.wait()
         server.close()
     return 0
@@ -59,7 +73,9 @@ def serve_agents(args: argparse.Namespace) -> int:
     site = load_site(args.site)
     for name in args.robots:
         if name not in site.robots:
-            raise UserError(str(args.site), "robots", f"no robot '{name}' (robots: {', '.join(sorted(site.robots))})")
+            raise UserError(
+                str(args.site), "robots", f"no robot '{name}' (robots: {', '.join(sorted(site.robots))})"
+            )
     z = site.zenoh
     creds = z.auth.robots.get(args.robots[0]) if z.auth else None
     logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="%(asctime)s %(message)s")
@@ -67,36 +83,54 @@ def serve_agents(args: argparse.Namespace) -> int:
     with ExitStack() as cleanup:
         # Hardware and stubs are set up before the session, so their errors show at once
         # rather than after the router appears; the simulation needs the session first.
-        drivers = _stub_drivers(site, args) if args.stub else None if args.sim else _hardware_drivers(site, args, cleanup)
+        drivers = (
+            _stub_drivers(site, args)
+            if args.stub
+            else None
+            if args.sim
+            else _hardware_drivers(site, args, cleanup)
+        )
         session = cleanup.enter_context(zenoh.open(client_config(z, creds)))
         if drivers is None:
             drivers = _sim_drivers(site, args, session, cleanup)
         agents = [
-            RobotAgent(session, prefix=z.prefix, name=n, role=site.robots[n].role, driver=drivers[n], state_rate_hz=z.state_rate_hz)
+            RobotAgent(
+                session,
+                prefix=z.prefix,
+                name=n,
+                role=site.robots[n].role,
+                driver=drivers[n],
+                state_rate_hz=z.state_rate_hz,
+            )
             for n in args.robots
         ]
         for agent in agents:
             agent.start()
             cleanup.callback(agent.close)
         world = "stub world" if args.stub else f"simulation of {args.scene.name}" if args.sim else "hardware"
-        print(f"spotter agent: serving {', '.join(args.robots)} ({world}, seed {args.seed}) via {z.router}", flush=True)
+        print(
+            f"spotter agent: serving {', '.join(args.robots)} ({world}, seed {args.seed}) via {z.router}",
+            flush=True,
+        )
         done.wait()
     return 0
 
 
 def _stub_drivers(site: Site, args: argparse.Namespace) -> dict[str, object]:
-    from sim_stubs.stub_world import StubDelays, StubWorld, paper_lab_scenario
+    from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
 
     world = StubWorld(paper_lab_scenario(seed=args.seed, delays=StubDelays(move=args.stub_move_polls)))
     local = {"monitor": world.monitor, "manipulator": world.manipulator}
     return {n: local[site.robots[n].role] for n in args.robots}
 
 
-def _sim_drivers(site: Site, args: argparse.Namespace, session: zenoh.Session, cleanup: ExitStack) -> dict[str, object]:
+def _sim_drivers(
+    site: Site, args: argparse.Namespace, session: zenoh.Session, cleanup: ExitStack
+) -> dict[str, object]:
     from drivers.messages import Pose
-    from sim_stubs.sim_manipulator import SimManipulator
-    from sim_stubs.sim_monitor import SimMonitor
-    from sim_stubs.world_server import WorldClient
+    from sim_stubs.sim.manipulator import SimManipulator
+    from sim_stubs.sim.monitor import SimMonitor
+    from sim_stubs.sim.world_server import WorldClient
 
     scene = _scene(args.scene)
     world = WorldClient(session, prefix=site.zenoh.prefix)
@@ -105,16 +139,33 @@ def _sim_drivers(site: Site, args: argparse.Namespace, session: zenoh.Session, c
         robot = site.robots[name]
         start = scene.robots.get(name) or robot.start_pose
         if start is None:
-            raise UserError(str(args.scene), f"robots.{name}", "no start pose for this robot in the scene or the site")
+            raise UserError(
+                str(args.scene), f"robots.{name}", "no start pose for this robot in the scene or the site"
+            )
         start_pose = Pose(frame_id=site.frame_id, x_m=start.x_m, y_m=start.y_m, yaw_rad=start.yaw_rad)
         if robot.role == "monitor":
             p = robot.perception
-            sim = SimMonitor(name=name, world=world, scene=scene, start=start_pose, camera_to_base=robot.camera_to_base.to_pose(f"{name}/base"),
-                             detector=p.detector, cuboid_method=p.cuboid_method, time_scale=args.time_scale, seed=args.seed)
+            sim = SimMonitor(
+                name=name,
+                world=world,
+                scene=scene,
+                start=start_pose,
+                camera_to_base=robot.camera_to_base.to_pose(f"{name}/base"),
+                detector=p.detector,
+                cuboid_method=p.cuboid_method,
+                time_scale=args.time_scale,
+                seed=args.seed,
+            )
         else:
             mount = robot.arm.mount.to_pose(f"{name}/base") if robot.arm else Pose(frame_id=f"{name}/base")
-            sim = SimManipulator(name=name, world=world, start=start_pose, arm_mount=mount, time_scale=args.time_scale,
-                                 max_opening_m=robot.gripper_max_opening_m or 0.09)
+            sim = SimManipulator(
+                name=name,
+                world=world,
+                start=start_pose,
+                arm_mount=mount,
+                time_scale=args.time_scale,
+                max_opening_m=robot.gripper_max_opening_m or 0.09,
+            )
         cleanup.callback(sim.close)
         drivers[name] = sim.driver
     return drivers
@@ -122,10 +173,10 @@ def _sim_drivers(site: Site, args: argparse.Namespace, session: zenoh.Session, c
 
 def _hardware_drivers(site: Site, args: argparse.Namespace, cleanup: ExitStack) -> dict[str, object]:
     """Production drivers over the serial links and the RealSense camera named in the site file."""
-    from drivers import base_link as bl
-    from drivers.arm_link import RosserialArmLink
-    from drivers.link_base_motion import LinkBaseMotion
-    from drivers.local_manipulator import LocalManipulatorDriver
+    from drivers.hardware import base_link as bl
+    from drivers.hardware.arm_link import RosserialArmLink
+    from drivers.local.base_motion import LinkBaseMotion
+    from drivers.local.manipulator import LocalManipulatorDriver
     from drivers.messages import Pose
 
     drivers: dict[str, object] = {}
@@ -134,28 +185,57 @@ def _hardware_drivers(site: Site, args: argparse.Namespace, cleanup: ExitStack) 
         hw = robot.hardware
         where = f"robots.{name}.hardware"
         if hw is None or hw.base_port is None:
-            raise UserError(str(args.site), where, "base_port is needed to drive the robot (or run the agent with --stub or --sim)")
+            raise UserError(
+                str(args.site),
+                where,
+                "base_port is needed to drive the robot (or run the agent with --stub or --sim)",
+            )
         if robot.start_pose is None:
-            raise UserError(str(args.site), f"robots.{name}.start_pose", "needed: the base's global pose when the agent starts")
-        start = Pose(frame_id=site.frame_id, x_m=robot.start_pose.x_m, y_m=robot.start_pose.y_m, yaw_rad=robot.start_pose.yaw_rad)
+            raise UserError(
+                str(args.site),
+                f"robots.{name}.start_pose",
+                "needed: the base's global pose when the agent starts",
+            )
+        start = Pose(
+            frame_id=site.frame_id,
+            x_m=robot.start_pose.x_m,
+            y_m=robot.start_pose.y_m,
+            yaw_rad=robot.start_pose.yaw_rad,
+        )
         base_link = bl.SerialBaseLink(hw.base_port, baudrate=hw.baudrate)
         try:
             base_link.connect(timeout_s=5.0)
         except (bl.BaseLinkError, OSError) as exc:
-            raise UserError(str(args.site), f"{where}.base_port", f"cannot open the base controller at {hw.base_port}: {exc}") from None
+            raise UserError(
+                str(args.site),
+                f"{where}.base_port",
+                f"cannot open the base controller at {hw.base_port}: {exc}",
+            ) from None
         cleanup.callback(base_link.close)
         base = LinkBaseMotion(link=base_link, start_pose=start)
         if robot.role == "manipulator":
             if hw.arm_port is None:
-                raise UserError(str(args.site), f"{where}.arm_port", "a manipulator needs the arm's serial device")
+                raise UserError(
+                    str(args.site), f"{where}.arm_port", "a manipulator needs the arm's serial device"
+                )
             arm = RosserialArmLink(hw.arm_port, baudrate=hw.baudrate)
             try:
                 arm.connect(timeout_s=5.0)
             except Exception as exc:  # noqa: BLE001 - any link failure is a setup problem to report
-                raise UserError(str(args.site), f"{where}.arm_port", f"cannot reach the arm firmware at {hw.arm_port}: {exc}") from None
+                raise UserError(
+                    str(args.site),
+                    f"{where}.arm_port",
+                    f"cannot reach the arm firmware at {hw.arm_port}: {exc}",
+                ) from None
             cleanup.callback(arm.close)
             mount = robot.arm.mount.to_pose(f"{name}/base") if robot.arm else Pose(frame_id=f"{name}/base")
-            driver = LocalManipulatorDriver(name=name, base=base, arm=arm, arm_mount=mount, max_opening_m=robot.gripper_max_opening_m or 0.09)
+            driver = LocalManipulatorDriver(
+                name=name,
+                base=base,
+                arm=arm,
+                arm_mount=mount,
+                max_opening_m=robot.gripper_max_opening_m or 0.09,
+            )
             cleanup.callback(driver.close)
         else:
             driver = _hardware_monitor(site, str(args.site), name, base, cleanup)
@@ -166,28 +246,50 @@ def _hardware_drivers(site: Site, args: argparse.Namespace, cleanup: ExitStack) 
 def _hardware_monitor(site: Site, site_path: str, name: str, base, cleanup: ExitStack):
     """A monitor over a RealSense camera, the site's detector and cuboid method."""
     from drivers import frames
-    from drivers.local_monitor import LocalMonitorDriver
-    from drivers.perception.cuboid_estimator import SupportPlane, make_estimator
+    from drivers.hardware.realsense_camera import RealSenseCapture
+    from drivers.local.monitor import LocalMonitorDriver
+    from drivers.perception.cuboid_estimator import make_estimator
+    from drivers.perception.cuboid_types import SupportPlane
     from drivers.perception.tabletop_detector import TabletopDetector
     from drivers.perception.yolo_onnx import YoloOnnxDetector
-    from drivers.realsense_camera import RealSenseCapture
 
     robot = site.robots[name]
     hw, p = robot.hardware, robot.perception
     camera_to_base = robot.camera_to_base.to_pose(f"{name}/base")
     # The table plane in the camera frame follows from the calibration: the floor is flat.
     T_cb = frames.matrix_from_pose(camera_to_base)
-    plane = SupportPlane(normal=T_cb[:3, :3].T @ [0.0, 0.0, 1.0], offset_m=float(T_cb[2, 3] - hw.support_height_m))
+    plane = SupportPlane(
+        normal=T_cb[:3, :3].T @ [0.0, 0.0, 1.0], offset_m=float(T_cb[2, 3] - hw.support_height_m)
+    )
     if p.detector == "labels":
-        raise UserError(site_path, f"robots.{name}.perception.detector", "'labels' exists only in the simulation; use 'yolo' or 'tabletop'")
+        raise UserError(
+            site_path,
+            f"robots.{name}.perception.detector",
+            "'labels' exists only in the simulation; use 'yolo' or 'tabletop'",
+        )
     if p.detector == "yolo":
         detector = YoloOnnxDetector(str(p.model_path), class_names=p.class_names, frame_id=f"{name}/camera")
     else:
         detector = TabletopDetector(plane=plane)
     try:
-        camera = RealSenseCapture(width_px=hw.camera_width_px, height_px=hw.camera_height_px, fps=hw.camera_fps, filters=hw.depth_filters, serial=hw.camera_serial).start()
+        camera = RealSenseCapture(
+            width_px=hw.camera_width_px,
+            height_px=hw.camera_height_px,
+            fps=hw.camera_fps,
+            filters=hw.depth_filters,
+            serial=hw.camera_serial,
+        ).start()
     except Exception as exc:  # noqa: BLE001 - no camera, wrong serial, busy device
-        raise UserError(site_path, f"robots.{name}.hardware.camera_serial", f"cannot start the RealSense camera: {exc}") from None
+        raise UserError(
+            site_path, f"robots.{name}.hardware.camera_serial", f"cannot start the RealSense camera: {exc}"
+        ) from None
     cleanup.callback(camera.stop)
     estimator = make_estimator(p.cuboid_method, plane=plane, frame_id=f"{name}/camera")
-    return LocalMonitorDriver(name=name, base=base, camera=camera, detector=detector, estimator=estimator, camera_to_base=camera_to_base)
+    return LocalMonitorDriver(
+        name=name,
+        base=base,
+        camera=camera,
+        detector=detector,
+        estimator=estimator,
+        camera_to_base=camera_to_base,
+    )

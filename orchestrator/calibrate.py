@@ -25,9 +25,30 @@ TEMPLATE = """<?xml version="1.0"?>
 """
 
 
-def write_calibration_tree(path: Path, *, monitor: str, label: str, start_deg: float, step_deg: float, span_deg: float, n_samples: int, radius_m: float) -> Path:
+def write_calibration_tree(
+    path: Path,
+    *,
+    monitor: str,
+    label: str,
+    start_deg: float,
+    step_deg: float,
+    span_deg: float,
+    n_samples: int,
+    radius_m: float,
+) -> Path:
     """The evaluation tree for these views (``span_deg`` includes its end: 0..90 by 30 is 4 views)."""
-    path.write_text(TEMPLATE.format(monitor=monitor, label=label, start=start_deg, end=start_deg + span_deg, step=step_deg, span=span_deg, n=n_samples, radius=radius_m))
+    path.write_text(
+        TEMPLATE.format(
+            monitor=monitor,
+            label=label,
+            start=start_deg,
+            end=start_deg + span_deg,
+            step=step_deg,
+            span=span_deg,
+            n=n_samples,
+            radius=radius_m,
+        )
+    )
     return path
 
 
@@ -45,9 +66,16 @@ def suggest_threshold(views: list[dict]) -> tuple[float, str]:
     median = statistics.median(v["d_optimality"] for v in views)
     low = best["ci95"][0]
     threshold = math.sqrt(median * low) if low > median else low
-    why = (f"geometric mean of the median view's D ({median:.3g}) and the best view's lower 95% bound "
-           f"({low:.3g}, at {best['alpha_deg']:g} deg)") if low > median else (
-           f"the best view's lower 95% bound ({low:.3g}, at {best['alpha_deg']:g} deg): views are not clearly different")
+    why = (
+        (
+            f"geometric mean of the median view's D ({median:.3g}) and the best view's lower 95% bound "
+            f"({low:.3g}, at {best['alpha_deg']:g} deg)"
+        )
+        if low > median
+        else (
+            f"the best view's lower 95% bound ({low:.3g}, at {best['alpha_deg']:g} deg): views are not clearly different"
+        )
+    )
     return threshold, why
 
 
@@ -59,5 +87,7 @@ def table(views: list[dict]) -> str:
             lines.append(f"{v['alpha_deg']:9.1f} {v['n_samples']:5d} degenerate: {v['reason']}")
             continue
         lo, hi = v["ci95"]
-        lines.append(f"{v['alpha_deg']:9.1f} {v['n_samples']:5d} {v['d_optimality']:11.4g} {f'[{lo:.3g}, {hi:.3g}]':>25s} {v['log10_d']:8.2f}")
+        lines.append(
+            f"{v['alpha_deg']:9.1f} {v['n_samples']:5d} {v['d_optimality']:11.4g} {f'[{lo:.3g}, {hi:.3g}]':>25s} {v['log10_d']:8.2f}"
+        )
     return "\n".join(lines)

@@ -41,7 +41,9 @@ def _parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("validate", help="check a tree file (and a site file) without running anything")
     v.add_argument("tree", type=Path)
-    v.add_argument("--site", type=Path, default=SIM_LAB, help="site file (default: the bundled simulated lab)")
+    v.add_argument(
+        "--site", type=Path, default=SIM_LAB, help="site file (default: the bundled simulated lab)"
+    )
     v.set_defaults(func=_validate)
 
     s = sub.add_parser("show", help="print a tree file as a unicode tree")
@@ -54,18 +56,26 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--site", type=Path, help="site file of real robots")
     world = r.add_mutually_exclusive_group()
     world.add_argument("--stub", action="store_true", help="scripted stub world (no robots, no perception)")
-    world.add_argument("--sim", action="store_true", help="embedded simulation: world and agents started as processes")
+    world.add_argument(
+        "--sim", action="store_true", help="embedded simulation: world and agents started as processes"
+    )
     r.add_argument("--record", type=Path, help="run record directory (default: runs/<timestamp>/)")
-    r.add_argument("--rate", type=float, default=20.0, help="tick rate in Hz (0: as fast as possible; default 20)")
+    r.add_argument(
+        "--rate", type=float, default=20.0, help="tick rate in Hz (0: as fast as possible; default 20)"
+    )
     r.add_argument("--timeout", type=float, help="give up after this many seconds")
     r.add_argument("--seed", type=int, default=0, help="seed of the stub or simulated world")
     r.add_argument("--scene", type=Path, default=None, help="--sim: scene file (default: the paper's lab)")
     r.add_argument("--time-scale", type=float, default=10.0, help="--sim: simulated seconds per wall second")
     r.add_argument("--quiet", action="store_true", help="print only the outcome")
-    r.add_argument("--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)")
+    r.add_argument(
+        "--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)"
+    )
     r.set_defaults(func=_run)
 
-    c = sub.add_parser("calibrate", help="the paper's preliminary evaluation: D at a few views, and a suggested threshold")
+    c = sub.add_parser(
+        "calibrate", help="the paper's preliminary evaluation: D at a few views, and a suggested threshold"
+    )
     c.add_argument("--site", type=Path, help="site file of robots (or --sim / --stub)")
     cworld = c.add_mutually_exclusive_group()
     cworld.add_argument("--stub", action="store_true")
@@ -73,7 +83,12 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--label", default="bottle", help="the object to evaluate")
     c.add_argument("--start-deg", type=float, default=0.0)
     c.add_argument("--step-deg", type=float, default=30.0)
-    c.add_argument("--span-deg", type=float, default=90.0, help="views from start to start+span inclusive (paper: 0, 30, 60, 90)")
+    c.add_argument(
+        "--span-deg",
+        type=float,
+        default=90.0,
+        help="views from start to start+span inclusive (paper: 0, 30, 60, 90)",
+    )
     c.add_argument("--samples", type=int, default=1000, help="samples per view (paper: 1000)")
     c.add_argument("--radius-m", type=float, default=1.0)
     c.add_argument("--record", type=Path)
@@ -88,11 +103,19 @@ def _parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=_plot)
 
     a = sub.add_parser("agent", help="serve robots' local drivers on Zenoh")
-    a.add_argument("robots", nargs="+", help="robot names from the site file; stub robots served by one process share one world")
+    a.add_argument(
+        "robots",
+        nargs="+",
+        help="robot names from the site file; stub robots served by one process share one world",
+    )
     a.add_argument("--site", type=Path, default=SIM_LAB)
     kind = a.add_mutually_exclusive_group()
     kind.add_argument("--stub", action="store_true", help="serve the scripted stub world's drivers")
-    kind.add_argument("--sim", action="store_true", help="serve production drivers over simulated hardware (needs `spotter sim-world`)")
+    kind.add_argument(
+        "--sim",
+        action="store_true",
+        help="serve production drivers over simulated hardware (needs `spotter sim-world`)",
+    )
     _sim_options(a)
     a.add_argument("--stub-move-polls", type=int, default=2, help="polls (at 50 Hz) a stub motion takes")
     a.set_defaults(func=lambda args: _lazy("serve_agents")(args))
@@ -105,7 +128,9 @@ def _parser() -> argparse.ArgumentParser:
     sm = sub.add_parser("sim", help="start the simulated world and an agent per robot, until Ctrl-C")
     sm.add_argument("--site", type=Path, default=SIM_LAB)
     _sim_options(sm)
-    sm.add_argument("--logs", type=Path, default=Path("runs") / "sim-logs", help="where the processes' output goes")
+    sm.add_argument(
+        "--logs", type=Path, default=Path("runs") / "sim-logs", help="where the processes' output goes"
+    )
     sm.set_defaults(func=_sim)
     return p
 
@@ -115,7 +140,9 @@ def _sim_options(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="scene file (default: the paper's lab)")
     p.add_argument("--seed", type=int, default=0, help="seed of the world (render noise, localisation error)")
-    p.add_argument("--time-scale", type=float, default=10.0, help="simulated seconds per wall second (1: real time)")
+    p.add_argument(
+        "--time-scale", type=float, default=10.0, help="simulated seconds per wall second (1: real time)"
+    )
 
 
 def _lazy(name: str):
@@ -128,10 +155,20 @@ def _sim(args: argparse.Namespace) -> int:
     from orchestrator.sim_launch import SimProcesses
 
     site = load_site(args.site)
-    procs = SimProcesses(site=args.site, scene=args.scene, robots=list(site.robots), seed=args.seed, log_dir=args.logs, time_scale=args.time_scale)
+    procs = SimProcesses(
+        site=args.site,
+        scene=args.scene,
+        robots=list(site.robots),
+        seed=args.seed,
+        log_dir=args.logs,
+        time_scale=args.time_scale,
+    )
     with procs:
-        print(f"spotter sim: world and agents ({', '.join(site.robots)}) started; they connect to {site.zenoh.router} when an orchestrator runs "
-              f"(`spotter run TREE --site {args.site}`). Logs in {args.logs}/. Ctrl-C stops.", flush=True)
+        print(
+            f"spotter sim: world and agents ({', '.join(site.robots)}) started; they connect to {site.zenoh.router} when an orchestrator runs "
+            f"(`spotter run TREE --site {args.site}`). Logs in {args.logs}/. Ctrl-C stops.",
+            flush=True,
+        )
         try:
             while all(p.poll() is None for _, p, _ in procs.procs):
                 time.sleep(0.2)
@@ -163,22 +200,39 @@ def _offline_context(site: Site) -> LeafContext:
 
 def _run(args: argparse.Namespace) -> int:
     if args.site is None and not (args.stub or args.sim):
-        raise UserError("--site", "", "give a site file of robots, or --sim / --stub for the simulated or scripted world")
+        raise UserError(
+            "--site", "", "give a site file of robots, or --sim / --stub for the simulated or scripted world"
+        )
     site = load_site(args.site or SIM_LAB)
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     # Check the tree before opening any session, so file mistakes exit 2 at once.
     load_tree(args.tree, site, _offline_context(site))
-    kwargs = dict(site=site, record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=None if args.quiet else _Printer())
+    kwargs = dict(
+        site=site,
+        record_dir=record,
+        rate_hz=args.rate,
+        timeout_s=args.timeout,
+        on_tick=None if args.quiet else _Printer(),
+    )
     if args.stub and not args.sim:
         if not args.quiet:
-            print(f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, seed {args.seed}); record in {record}/")
-        result = run_tree(args.tree, drivers=_stub_drivers(site, args.seed), extra_report={"mode": "stub", "seed": args.seed}, **kwargs)
+            print(
+                f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, seed {args.seed}); record in {record}/"
+            )
+        result = run_tree(
+            args.tree,
+            drivers=_stub_drivers(site, args.seed),
+            extra_report={"mode": "stub", "seed": args.seed},
+            **kwargs,
+        )
     else:
         result = _run_on_zenoh(args, site, kwargs)
     line = f"spotter: {result.outcome} after {result.ticks} ticks"
     print(line + (f": {result.failure_reason}" if result.failure_reason else ""))
     figures = _plots(result.report, result.record_dir)
-    print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{''.join(', ' + f.name for f in figures)})")
+    print(
+        f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{''.join(', ' + f.name for f in figures)})"
+    )
     return result.exit_code
 
 
@@ -190,19 +244,37 @@ def _calibrate(args: argparse.Namespace) -> int:
     site = load_site(args.site or SIM_LAB)
     monitors = [n for n, r in site.robots.items() if r.role == "monitor"]
     if not monitors:
-        raise UserError(str(args.site or SIM_LAB), "robots", "no robot with role 'monitor' to evaluate views with")
+        raise UserError(
+            str(args.site or SIM_LAB), "robots", "no robot with role 'monitor' to evaluate views with"
+        )
     record = args.record or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
     record.mkdir(parents=True, exist_ok=True)
-    args.tree = write_calibration_tree(record / "calibrate.xml", monitor=monitors[0], label=args.label, start_deg=args.start_deg,
-                                       step_deg=args.step_deg, span_deg=args.span_deg, n_samples=args.samples, radius_m=args.radius_m)
+    args.tree = write_calibration_tree(
+        record / "calibrate.xml",
+        monitor=monitors[0],
+        label=args.label,
+        start_deg=args.start_deg,
+        step_deg=args.step_deg,
+        span_deg=args.span_deg,
+        n_samples=args.samples,
+        radius_m=args.radius_m,
+    )
     kwargs = dict(site=site, record_dir=record, rate_hz=0.0, timeout_s=None, on_tick=None)
     if args.stub:
-        result = run_tree(args.tree, drivers=_stub_drivers(site, args.seed), extra_report={"mode": "stub", "seed": args.seed}, **kwargs)
+        result = run_tree(
+            args.tree,
+            drivers=_stub_drivers(site, args.seed),
+            extra_report={"mode": "stub", "seed": args.seed},
+            **kwargs,
+        )
     else:
         result = _run_on_zenoh(args, site, kwargs)
     views = result.report.get("viewpoints", [])
     if result.outcome != "SUCCESS" or sum("d_optimality" in v for v in views) < 2:
-        print(f"spotter calibrate: evaluation did not complete: {result.failure_reason or 'fewer than two views with a D'}", file=sys.stderr)
+        print(
+            f"spotter calibrate: evaluation did not complete: {result.failure_reason or 'fewer than two views with a D'}",
+            file=sys.stderr,
+        )
         return 1
     threshold, why = suggest_threshold(views)
     figures = _plots({**result.report, "view_search": {"threshold": threshold}}, record)
@@ -239,8 +311,8 @@ def _plot(args: argparse.Namespace) -> int:
 def _run_on_zenoh(args: argparse.Namespace, site: Site, kwargs: dict):
     from contextlib import nullcontext
 
-    from drivers.zenoh_client import RobotUnavailable
-    from drivers.zenoh_fleet import ZenohFleet
+    from drivers.zenoh.client import RobotUnavailable
+    from drivers.zenoh.fleet import ZenohFleet
     from orchestrator.sim_launch import DEFAULT_SCENE, SimProcesses
 
     z = site.zenoh
@@ -248,21 +320,48 @@ def _run_on_zenoh(args: argparse.Namespace, site: Site, kwargs: dict):
     scene = args.scene or DEFAULT_SCENE
     extra = {"mode": "zenoh", "router": z.router}
     if args.sim:
-        extra = {"mode": "sim", "router": z.router, "seed": args.seed, "scene": str(scene), "time_scale": args.time_scale,
-                 "detectors": {n: r.perception.detector for n, r in site.robots.items() if r.role == "monitor"}}
+        extra = {
+            "mode": "sim",
+            "router": z.router,
+            "seed": args.seed,
+            "scene": str(scene),
+            "time_scale": args.time_scale,
+            "detectors": {n: r.perception.detector for n, r in site.robots.items() if r.role == "monitor"},
+        }
     if not args.quiet:
-        where = f"the SIMULATION of {scene.name} (seed {args.seed}, {args.time_scale:g}x real time)" if args.sim else "robots"
-        print(f"spotter: running {args.tree} on {where} over Zenoh (router {z.router}); record in {kwargs['record_dir']}/")
+        where = (
+            f"the SIMULATION of {scene.name} (seed {args.seed}, {args.time_scale:g}x real time)"
+            if args.sim
+            else "robots"
+        )
+        print(
+            f"spotter: running {args.tree} on {where} over Zenoh (router {z.router}); record in {kwargs['record_dir']}/"
+        )
     with ZenohFleet(z, site.roles(), site.command_timeouts_s) as fleet:
-        sim = SimProcesses(site=site_path, scene=scene, robots=list(site.robots), seed=args.seed, log_dir=kwargs["record_dir"], time_scale=args.time_scale) if args.sim else nullcontext()
+        sim = (
+            SimProcesses(
+                site=site_path,
+                scene=scene,
+                robots=list(site.robots),
+                seed=args.seed,
+                log_dir=kwargs["record_dir"],
+                time_scale=args.time_scale,
+            )
+            if args.sim
+            else nullcontext()
+        )
         with sim:
             if args.sim:
                 sim.wait_ready(args.connect_timeout)
             try:
                 fleet.connect(args.connect_timeout)
             except RobotUnavailable as exc:
-                raise UserError(str(site_path), "robots", f"{exc} (is `spotter agent` running and pointed at {z.router}?)") from None
-            result = run_tree(args.tree, drivers=fleet.clients, health_check=fleet.health, extra_report=extra, **kwargs)
+                raise UserError(
+                    str(site_path), "robots", f"{exc} (is `spotter agent` running and pointed at {z.router}?)"
+                ) from None
+            result = run_tree(
+                args.tree, drivers=fleet.clients, health_check=fleet.health, extra_report=extra, **kwargs
+            )
     if args.sim:
         _add_ground_truth(result, scene)
     return result
@@ -273,7 +372,7 @@ def _add_ground_truth(result, scene_path: Path) -> None:
     import math
 
     from orchestrator.run_record import write_report
-    from sim_stubs.scene import load_scene
+    from sim_stubs.sim.scene import load_scene
 
     target = result.report.get("target")
     if not target:
@@ -285,15 +384,18 @@ def _add_ground_truth(result, scene_path: Path) -> None:
         return
     c, s = min(same, key=lambda cs: math.hypot(cs[1].x_m - cx, cs[1].y_m - cy))
     result.report["ground_truth"] = {
-        "object": c.name, "label": c.label, "dims_m": [max(c.length_m, c.width_m), min(c.length_m, c.width_m), c.height_m],
-        "centre_m": [s.x_m, s.y_m, s.z_m], "yaw_rad": s.yaw_rad,
+        "object": c.name,
+        "label": c.label,
+        "dims_m": [max(c.length_m, c.width_m), min(c.length_m, c.width_m), c.height_m],
+        "centre_m": [s.x_m, s.y_m, s.z_m],
+        "yaw_rad": s.yaw_rad,
     }
     write_report(result.record_dir / "report.json", result.report)
 
 
 def _stub_drivers(site: Site, seed: int) -> dict[str, object]:
     """Stub drivers under the site's robot names (first monitor, first manipulator)."""
-    from sim_stubs.stub_world import StubWorld, paper_lab_scenario
+    from sim_stubs.stub.world import StubWorld, paper_lab_scenario
 
     world = StubWorld(paper_lab_scenario(seed=seed))
     by_role = {"monitor": world.monitor, "manipulator": world.manipulator}
@@ -310,17 +412,23 @@ class _Printer:
     def __init__(self) -> None:
         self.views_printed = 0
 
-    def __call__(self, tick: int, root: py_trees.behaviour.Behaviour, changes: list[dict], report: RunReport) -> None:
+    def __call__(
+        self, tick: int, root: py_trees.behaviour.Behaviour, changes: list[dict], report: RunReport
+    ) -> None:
         if changes:
             print(f"--- tick {tick} ---")
             print(py_trees.display.unicode_tree(root, show_status=True))
         views = report.get("viewpoints", [])
-        for v in views[self.views_printed:]:
+        for v in views[self.views_printed :]:
             if "d_optimality" not in v:  # a degenerate view
-                print(f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  degenerate: {v['reason']}")
+                print(
+                    f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  degenerate: {v['reason']}"
+                )
                 continue
             mark = "above" if v["above_threshold"] else "below"
-            print(f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  D={v['d_optimality']:.4g} cm^-6  (log10 {v['log10_d']:.2f}, {mark} threshold)")
+            print(
+                f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  D={v['d_optimality']:.4g} cm^-6  (log10 {v['log10_d']:.2f}, {mark} threshold)"
+            )
         self.views_printed = len(views)
 
 

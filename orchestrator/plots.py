@@ -55,7 +55,17 @@ def plot_shape_errors(report: dict, path: Path) -> Path | None:
         stats = []
         for v in views:
             p = [(x - truth[i]) * CM_PER_M for x in v["dims_percentiles_m"][name]]
-            stats.append({"whislo": p[0], "q1": p[1], "med": p[2], "q3": p[3], "whishi": p[4], "label": f"{v['alpha_deg']:g}", "fliers": []})
+            stats.append(
+                {
+                    "whislo": p[0],
+                    "q1": p[1],
+                    "med": p[2],
+                    "q3": p[3],
+                    "whishi": p[4],
+                    "label": f"{v['alpha_deg']:g}",
+                    "fliers": [],
+                }
+            )
         ax.bxp(stats, showfliers=False)
         ax.axhline(0.0, color="black", linewidth=0.8)
         ax.set_title(f"{name} ({['length', 'width', 'height'][i]}) error")

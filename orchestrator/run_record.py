@@ -78,7 +78,14 @@ class EventLog:
         if self._last_status.get(key) == status:
             return
         self._last_status[key] = status
-        event = {"t": time.time(), "tick": self._tick, "type": "status", "node": node.name, "status": status, "feedback": node.feedback_message}
+        event = {
+            "t": time.time(),
+            "tick": self._tick,
+            "type": "status",
+            "node": node.name,
+            "status": status,
+            "feedback": node.feedback_message,
+        }
         self._pending.append(event)
         self._write(event)
 
@@ -88,11 +95,20 @@ class EventLog:
         if stream is None:
             return
         for item in stream.data:
-            if item.activity_type in (py_trees.blackboard.ActivityType.WRITE.value, py_trees.blackboard.ActivityType.INITIALISED.value):
-                self._write({
-                    "t": time.time(), "tick": tick, "type": "blackboard", "key": item.key,
-                    "client": item.client_name, "value": to_jsonable(item.current_value),
-                })
+            if item.activity_type in (
+                py_trees.blackboard.ActivityType.WRITE.value,
+                py_trees.blackboard.ActivityType.INITIALISED.value,
+            ):
+                self._write(
+                    {
+                        "t": time.time(),
+                        "tick": tick,
+                        "type": "blackboard",
+                        "key": item.key,
+                        "client": item.client_name,
+                        "value": to_jsonable(item.current_value),
+                    }
+                )
         stream.clear()
 
     def note(self, tick: int, kind: str, **fields: Any) -> None:
@@ -109,7 +125,15 @@ class EventLog:
         self._file.write(json.dumps(event) + "\n")
 
 
-def build_report(*, outcome: str, failure_reason: str, tree: str, ticks: int, sections: dict[str, Any], extra: dict[str, Any]) -> dict:
+def build_report(
+    *,
+    outcome: str,
+    failure_reason: str,
+    tree: str,
+    ticks: int,
+    sections: dict[str, Any],
+    extra: dict[str, Any],
+) -> dict:
     """``report.json`` content: the fixed keys first, then the rest of the sections and extras."""
     report: dict[str, Any] = {
         "outcome": outcome,

@@ -33,13 +33,38 @@ class SimProcesses:
         time_scale: simulated seconds per wall second.
     """
 
-    def __init__(self, *, site: Path, scene: Path, robots: list[str], seed: int, log_dir: Path, time_scale: float = 10.0) -> None:
-        self.site, self.scene, self.robots, self.seed, self.log_dir, self.time_scale = site, scene, robots, seed, log_dir, time_scale
+    def __init__(
+        self,
+        *,
+        site: Path,
+        scene: Path,
+        robots: list[str],
+        seed: int,
+        log_dir: Path,
+        time_scale: float = 10.0,
+    ) -> None:
+        self.site, self.scene, self.robots, self.seed, self.log_dir, self.time_scale = (
+            site,
+            scene,
+            robots,
+            seed,
+            log_dir,
+            time_scale,
+        )
         self.procs: list[tuple[str, subprocess.Popen, Path]] = []
 
     def __enter__(self) -> SimProcesses:
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        common = ["--site", str(self.site), "--scene", str(self.scene), "--seed", str(self.seed), "--time-scale", str(self.time_scale)]
+        common = [
+            "--site",
+            str(self.site),
+            "--scene",
+            str(self.scene),
+            "--seed",
+            str(self.seed),
+            "--time-scale",
+            str(self.time_scale),
+        ]
         self._spawn("world", ["sim-world", *common])
         for robot in self.robots:
             self._spawn(robot, ["agent", robot, "--sim", *common])
@@ -51,7 +76,13 @@ class SimProcesses:
     def _spawn(self, name: str, args: list[str]) -> None:
         log = self.log_dir / f"sim-{name}.log"
         with log.open("w") as out:
-            p = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", *args], cwd=REPO_ROOT, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+            p = subprocess.Popen(
+                [sys.executable, "-m", "orchestrator.cli", *args],
+                cwd=REPO_ROOT,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
         self.procs.append((name, p, log))
 
     def wait_ready(self, timeout_s: float) -> None:
@@ -65,9 +96,13 @@ class SimProcesses:
             needle = READY["world" if name == "world" else "agent"]
             while needle not in log.read_text():
                 if p.poll() is not None:
-                    raise UserError(str(log), "", f"simulated {name} exited with code {p.returncode}: {_tail(log)}")
+                    raise UserError(
+                        str(log), "", f"simulated {name} exited with code {p.returncode}: {_tail(log)}"
+                    )
                 if time.monotonic() > deadline:
-                    raise UserError(str(log), "", f"simulated {name} not ready after {timeout_s:g} s: {_tail(log)}")
+                    raise UserError(
+                        str(log), "", f"simulated {name} not ready after {timeout_s:g} s: {_tail(log)}"
+                    )
                 time.sleep(0.05)
 
     def stop(self) -> None:

@@ -12,7 +12,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from drivers.messages import Pose, Vector3
-from drivers.zenoh_config import ZenohSettings
+from drivers.zenoh.config import ZenohSettings
 from orchestrator.errors import UserError
 
 
@@ -38,7 +38,9 @@ class ArmConfig(_Strict):
     """The manipulator's arm: its model (for inverse kinematics) and where it sits on the base."""
 
     model: Literal["amir740"] = "amir740"
-    mount: PoseConfig = Field(default_factory=PoseConfig, description="Arm base frame in the robot base frame.")
+    mount: PoseConfig = Field(
+        default_factory=PoseConfig, description="Arm base frame in the robot base frame."
+    )
 
 
 class PerceptionConfig(_Strict):
@@ -64,26 +66,46 @@ class PerceptionConfig(_Strict):
 class HardwareConfig(_Strict):
     """Where a robot's hardware is attached (used by `spotter agent` without --stub/--sim)."""
 
-    base_port: str | None = Field(None, description="Serial device of the mecanum base controller, e.g. /dev/ttyUSB0.")
-    arm_port: str | None = Field(None, description="Manipulator: serial device of the arm's rosserial firmware.")
+    base_port: str | None = Field(
+        None, description="Serial device of the mecanum base controller, e.g. /dev/ttyUSB0."
+    )
+    arm_port: str | None = Field(
+        None, description="Manipulator: serial device of the arm's rosserial firmware."
+    )
     baudrate: int = Field(115200, gt=0)
-    camera_serial: str | None = Field(None, description="Monitor: RealSense serial number (None: the only camera).")
+    camera_serial: str | None = Field(
+        None, description="Monitor: RealSense serial number (None: the only camera)."
+    )
     camera_width_px: int = Field(848, gt=0)
     camera_height_px: int = Field(480, gt=0)
     camera_fps: int = Field(30, gt=0)
-    depth_filters: list[str] = Field(default_factory=list, description="RealSense post-processing filters before alignment.")
-    support_height_m: float = Field(0.25, ge=0, description="Monitor: height of the surfaces objects stand on, metres.")
+    depth_filters: list[str] = Field(
+        default_factory=list, description="RealSense post-processing filters before alignment."
+    )
+    support_height_m: float = Field(
+        0.25, ge=0, description="Monitor: height of the surfaces objects stand on, metres."
+    )
 
 
 class RobotConfig(_Strict):
     """One robot of the site."""
 
     role: Literal["monitor", "manipulator"]
-    camera_to_base: PoseConfig | None = Field(None, description="Monitor only: camera pose in the base frame (T_cm).")
-    start_pose: PoseConfig | None = Field(None, description="Simulation only: initial base pose, global frame.")
-    gripper_max_opening_m: float | None = Field(None, gt=0, description="Manipulator only: gripper opening, metres.")
-    arm: ArmConfig | None = Field(None, description="Manipulator only: arm model and mount, for reachable base poses.")
-    perception: PerceptionConfig = Field(default_factory=PerceptionConfig, description="Monitor only: detector and cuboid method.")
+    camera_to_base: PoseConfig | None = Field(
+        None, description="Monitor only: camera pose in the base frame (T_cm)."
+    )
+    start_pose: PoseConfig | None = Field(
+        None, description="Simulation only: initial base pose, global frame."
+    )
+    gripper_max_opening_m: float | None = Field(
+        None, gt=0, description="Manipulator only: gripper opening, metres."
+    )
+    arm: ArmConfig | None = Field(
+        None, description="Manipulator only: arm model and mount, for reachable base poses."
+    )
+    perception: PerceptionConfig = Field(
+        default_factory=PerceptionConfig, description="Monitor only: detector and cuboid method."
+    )
     hardware: HardwareConfig | None = Field(None, description="Serial ports and camera of the real robot.")
 
 
@@ -110,7 +132,9 @@ class Site(_Strict):
     placement_spots: dict[str, SpotConfig] = Field(default_factory=dict)
     calibration: CalibrationConfig = Field(default_factory=CalibrationConfig)
     zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
-    command_timeouts_s: dict[str, float] = Field(default_factory=dict, description="Per-command result deadlines, seconds.")
+    command_timeouts_s: dict[str, float] = Field(
+        default_factory=dict, description="Per-command result deadlines, seconds."
+    )
 
     def roles(self) -> dict[str, str]:
         return {name: r.role for name, r in self.robots.items()}
@@ -151,13 +175,18 @@ def load_site(path: str | Path) -> Site:
         where = f"line {line}" if line else ""
         raise UserError(str(path), where, f"{'.'.join(loc)}: {err['msg']}") from None
     site = site.model_copy(update={"zenoh": site.zenoh.resolve_paths(path.parent)})
-    for name, robot in site.robots.items():
+    for robot in site.robots.values():
         model = robot.perception.model_path
         if model is not None and not model.is_absolute():
-            robot.perception.__dict__["model_path"] = path.parent / model  # frozen model: paths resolve once, at load
+            # frozen model: paths resolve once, at load
+            robot.perception.__dict__["model_path"] = path.parent / model
     for name, robot in site.robots.items():
         if robot.role == "monitor" and robot.camera_to_base is None:
-            raise UserError(str(path), f"line {_line_of(node, ['robots', name])}", f"robots.{name}.camera_to_base: required for a monitor")
+            raise UserError(
+                str(path),
+                f"line {_line_of(node, ['robots', name])}",
+                f"robots.{name}.camera_to_base: required for a monitor",
+            )
     return site
 
 

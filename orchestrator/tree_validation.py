@@ -55,7 +55,11 @@ def read_xml(path: Path) -> XmlNode:
     try:
         parser.Parse(data, True)
     except xml.parsers.expat.ExpatError as exc:
-        raise UserError(str(path), f"line {exc.lineno}", f"XML syntax error: {xml.parsers.expat.errors.messages[exc.code]} (column {exc.offset + 1})") from None
+        raise UserError(
+            str(path),
+            f"line {exc.lineno}",
+            f"XML syntax error: {xml.parsers.expat.errors.messages[exc.code]} (column {exc.offset + 1})",
+        ) from None
     return stack[0].children[0]
 
 
@@ -72,7 +76,9 @@ def validate_tree(path: Path, registry: Mapping[str, type], site: Site) -> XmlNo
     root = read_xml(path)
     p = str(path)
     if root.tag != "root":
-        raise UserError(p, f"line {root.line}", f"root element is <{root.tag}>, expected <root BTCPP_format=\"4\">")
+        raise UserError(
+            p, f"line {root.line}", f'root element is <{root.tag}>, expected <root BTCPP_format="4">'
+        )
     trees = {c.attrs.get("ID"): c for c in root.children if c.tag == "BehaviorTree"}
     if not trees:
         raise UserError(p, f"line {root.line}", "no <BehaviorTree ID=...> element")
@@ -83,15 +89,25 @@ def validate_tree(path: Path, registry: Mapping[str, type], site: Site) -> XmlNo
     if main is None and len(trees) > 1:
         raise UserError(p, f"line {root.line}", "several BehaviorTrees: set main_tree_to_execute on <root>")
     if main is not None and main not in trees:
-        raise UserError(p, f"line {root.line}", f"main_tree_to_execute='{main}' but the BehaviorTrees are: {', '.join(sorted(trees))}")
+        raise UserError(
+            p,
+            f"line {root.line}",
+            f"main_tree_to_execute='{main}' but the BehaviorTrees are: {', '.join(sorted(trees))}",
+        )
     for tree in trees.values():
         if len(tree.children) != 1:
-            raise UserError(p, f"line {tree.line}", f"BehaviorTree '{tree.attrs['ID']}' must have exactly one child, has {len(tree.children)}")
+            raise UserError(
+                p,
+                f"line {tree.line}",
+                f"BehaviorTree '{tree.attrs['ID']}' must have exactly one child, has {len(tree.children)}",
+            )
         _walk(tree.children[0], p, registry, site, trees)
     return root
 
 
-def _walk(node: XmlNode, path: str, registry: Mapping[str, type], site: Site, trees: Mapping[str, XmlNode]) -> None:
+def _walk(
+    node: XmlNode, path: str, registry: Mapping[str, type], site: Site, trees: Mapping[str, XmlNode]
+) -> None:
     where = f"line {node.line}"
     tag = node.tag
     if tag in registry:
@@ -102,18 +118,28 @@ def _walk(node: XmlNode, path: str, registry: Mapping[str, type], site: Site, tr
     low = tag.lower()
     if low in ("subtree", "subtreeplus"):
         if node.attrs.get("ID") not in trees:
-            raise UserError(path, where, f"SubTree ID '{node.attrs.get('ID')}' is not a BehaviorTree in this file (have: {', '.join(sorted(trees))})")
+            raise UserError(
+                path,
+                where,
+                f"SubTree ID '{node.attrs.get('ID')}' is not a BehaviorTree in this file (have: {', '.join(sorted(trees))})",
+            )
         return
     if low in COMPOSITES or low in DECORATOR_NODES:
         if low in DECORATOR_NODES and len(node.children) != 1:
-            raise UserError(path, where, f"decorator <{tag}> needs exactly one child, has {len(node.children)}")
+            raise UserError(
+                path, where, f"decorator <{tag}> needs exactly one child, has {len(node.children)}"
+            )
         if low in COMPOSITES and not node.children:
             raise UserError(path, where, f"<{tag}> has no children")
         for child in node.children:
             _walk(child, path, registry, site, trees)
         return
     known = ", ".join(sorted(registry))
-    raise UserError(path, where, f"unknown node <{tag}>: expected a control node (Sequence, Fallback, Parallel, a decorator, SubTree) or a leaf ({known})")
+    raise UserError(
+        path,
+        where,
+        f"unknown node <{tag}>: expected a control node (Sequence, Fallback, Parallel, a decorator, SubTree) or a leaf ({known})",
+    )
 
 
 def _check_leaf(node: XmlNode, path: str, cls: type, site: Site) -> None:
@@ -123,16 +149,26 @@ def _check_leaf(node: XmlNode, path: str, cls: type, site: Site) -> None:
         if attr == "name":
             continue
         if attr not in inputs and attr not in outputs:
-            raise UserError(path, where, f"<{node.tag}> has no port '{attr}' (ports: {', '.join([*inputs, *outputs])})")
+            raise UserError(
+                path, where, f"<{node.tag}> has no port '{attr}' (ports: {', '.join([*inputs, *outputs])})"
+            )
         is_ref = value.startswith("{") and value.endswith("}")
         if attr in outputs and not is_ref:
-            raise UserError(path, where, f"<{node.tag}> output port '{attr}' must name a blackboard key like '{{{attr}}}', got '{value}'")
+            raise UserError(
+                path,
+                where,
+                f"<{node.tag}> output port '{attr}' must name a blackboard key like '{{{attr}}}', got '{value}'",
+            )
         if attr in inputs and not is_ref:
             _check_constant(node, path, cls, attr, value, site)
     # Unwired outputs are fine: py_trees gives them a private key.
     for port, info in inputs.items():
         if info.required and not info.has_default and port not in node.attrs:
-            raise UserError(path, where, f"<{node.tag}> is missing required port '{port}' ({info.description or info.data_type})")
+            raise UserError(
+                path,
+                where,
+                f"<{node.tag}> is missing required port '{port}' ({info.description or info.data_type})",
+            )
 
 
 def _check_constant(node: XmlNode, path: str, cls: type, port: str, value: str, site: Site) -> None:
@@ -143,23 +179,43 @@ def _check_constant(node: XmlNode, path: str, cls: type, port: str, value: str, 
     except Exception:  # the converter raises assorted errors on bad text
         ok = False
     if not ok:
-        raise UserError(path, where, f"<{node.tag}> port '{port}'='{value}': expected {_type_name(info.data_type)}")
+        raise UserError(
+            path, where, f"<{node.tag}> port '{port}'='{value}': expected {_type_name(info.data_type)}"
+        )
     bounds = getattr(cls, "PORT_BOUNDS", {}).get(port)
     if bounds and not bounds[0] <= converted <= bounds[1]:
-        raise UserError(path, where, f"<{node.tag}> port '{port}'={value}: expected a value in [{bounds[0]:g}, {bounds[1]:g}]")
+        raise UserError(
+            path,
+            where,
+            f"<{node.tag}> port '{port}'={value}: expected a value in [{bounds[0]:g}, {bounds[1]:g}]",
+        )
     choices = getattr(cls, "PORT_CHOICES", {}).get(port)
     if choices and converted not in choices:
-        raise UserError(path, where, f"<{node.tag}> port '{port}'='{value}': expected one of {', '.join(choices)}")
+        raise UserError(
+            path, where, f"<{node.tag}> port '{port}'='{value}': expected one of {', '.join(choices)}"
+        )
     if port == "robot":
         role = getattr(cls, "ROLE", None)
         if converted not in site.robots:
-            raise UserError(path, where, f"<{node.tag}> robot '{converted}' is not in site '{site.name}' (robots: {', '.join(sorted(site.robots))})")
+            raise UserError(
+                path,
+                where,
+                f"<{node.tag}> robot '{converted}' is not in site '{site.name}' (robots: {', '.join(sorted(site.robots))})",
+            )
         if role and site.robots[converted].role != role:
-            raise UserError(path, where, f"<{node.tag}> robot '{converted}' is a {site.robots[converted].role}, expected a {role}")
+            raise UserError(
+                path,
+                where,
+                f"<{node.tag}> robot '{converted}' is a {site.robots[converted].role}, expected a {role}",
+            )
     if port in getattr(cls, "SPOT_PORTS", ()):
         for spot in [converted] if isinstance(converted, str) else converted:
             if spot not in site.placement_spots:
-                raise UserError(path, where, f"<{node.tag}> spot '{spot}' is not in site '{site.name}' (spots: {', '.join(sorted(site.placement_spots)) or 'none'})")
+                raise UserError(
+                    path,
+                    where,
+                    f"<{node.tag}> spot '{spot}' is not in site '{site.name}' (spots: {', '.join(sorted(site.placement_spots)) or 'none'})",
+                )
 
 
 def _type_name(t: object) -> str:

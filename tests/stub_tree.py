@@ -7,10 +7,10 @@ from pathlib import Path
 import py_trees
 
 from behaviours.context import LeafContext
-from orchestrator.site import load_site
 from orchestrator.runner import site_blackboard
+from orchestrator.site import load_site
 from orchestrator.tree_loader import load_tree
-from sim_stubs.stub_world import StubWorld
+from sim_stubs.stub.world import StubWorld
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TREE = REPO / "trees" / "paper_original.xml"
@@ -23,7 +23,9 @@ class TickedTree:
     def __init__(self, world: StubWorld, tree_file: Path = PAPER_TREE) -> None:
         self.world = world
         self.site = load_site(SIM_LAB)
-        self.context = LeafContext(drivers=world.drivers(), roles=self.site.roles(), spots=self.site.spots(), arms=self.site.arms())
+        self.context = LeafContext(
+            drivers=world.drivers(), roles=self.site.roles(), spots=self.site.spots(), arms=self.site.arms()
+        )
         self.root = load_tree(tree_file, self.site, self.context)
         for key, value in site_blackboard(self.site).items():
             py_trees.blackboard.Blackboard.set(key, value)

@@ -34,7 +34,9 @@ def test_fk_ik_round_trip_over_random_in_limit_configurations():
         q = rng.uniform(lo, hi)
         t = kin.forward_kinematics(q)
         solutions = kin.inverse_kinematics(t[:3, 3], t[:3, 1], closing_axis=t[:3, 0], current_rad=q)
-        np.testing.assert_allclose(solutions[0], q, atol=1e-7, err_msg="nearest solution is the original configuration")
+        np.testing.assert_allclose(
+            solutions[0], q, atol=1e-7, err_msg="nearest solution is the original configuration"
+        )
         for sol in solutions:
             assert kin.within_limits(sol)
             ts = kin.forward_kinematics(sol)

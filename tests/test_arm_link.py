@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 
 from drivers import amir740_kinematics as kin
-from drivers import rosserial as rs
-from drivers.arm_link import (
+from drivers.hardware import rosserial as rs
+from drivers.hardware.arm_link import (
     ArmLinkDisconnected,
     ArmLinkStopped,
     ArmLinkTimeout,
     RosserialArmLink,
 )
-from sim_stubs.firmware import ARM_HOME_RAD, ArmFirmware
+from sim_stubs.sim.firmware import ARM_HOME_RAD, ArmFirmware
 
 TIME_SCALE = 4.0  # firmware seconds per wall second: arm moves at 4 rad/s wall time
 FAR_TARGET = (1.2, 0.3, -0.5, -0.5, 1.0, 0.0)  # a long move (several firmware seconds at 10% speed)
@@ -98,7 +98,13 @@ def test_messages_serialise_as_ros1_fixed_arrays():
     sensor = rs.JointSensor(angle_mrad=(0.5,) * 6, vel_mradps=(-0.25,) * 6)
     assert len(sensor.serialize()) == 48
     assert rs.JointSensor.deserialize(sensor.serialize()) == sensor
-    info = rs.TopicInfo(topic_id=100, topic_name="/amir/jointCmd", message_type="amir_control/jointCmd", md5sum="ab" * 16, buffer_size=512)
+    info = rs.TopicInfo(
+        topic_id=100,
+        topic_name="/amir/jointCmd",
+        message_type="amir_control/jointCmd",
+        md5sum="ab" * 16,
+        buffer_size=512,
+    )
     assert rs.TopicInfo.deserialize(info.serialize()) == info
     with pytest.raises(rs.RosserialError, match="jointCmd expected 52 bytes, got 51"):
         rs.JointCmd.deserialize(raw[:-1])
@@ -190,7 +196,9 @@ def test_garbage_is_resynchronised_and_motion_completes(firmware: ArmFirmware):
         arm.close()
 
 
-def test_occasional_bad_checksums_are_skipped_and_motion_completes(link: RosserialArmLink, firmware: ArmFirmware):
+def test_occasional_bad_checksums_are_skipped_and_motion_completes(
+    link: RosserialArmLink, firmware: ArmFirmware
+):
     firmware.corrupt_every = 3
     target = (-0.2, 1.3, -2.4, 0.9, 0.3, 0.0)
     state = link.move_to(target, timeout_s=3.0)
@@ -198,11 +206,15 @@ def test_occasional_bad_checksums_are_skipped_and_motion_completes(link: Rosseri
     assert link.decoder.stats.bad_message_checksum > 0
 
 
-def test_persistent_bad_checksums_raise_clear_error_and_stop_the_arm(link: RosserialArmLink, firmware: ArmFirmware):
+def test_persistent_bad_checksums_raise_clear_error_and_stop_the_arm(
+    link: RosserialArmLink, firmware: ArmFirmware
+):
     start_long_move(link, firmware)
     firmware.corrupt_every = 1
     t0 = time.monotonic()
-    with pytest.raises(ArmLinkTimeout, match=r"no valid jointSensor report .* [1-9]\d* bad message checksums"):
+    with pytest.raises(
+        ArmLinkTimeout, match=r"no valid jointSensor report .* [1-9]\d* bad message checksums"
+    ):
         link.move_to(FAR_TARGET, timeout_s=2.0, state_timeout_s=0.3)
     assert time.monotonic() - t0 < 0.3 + 0.2
     assert link.stopped
@@ -241,7 +253,9 @@ def test_disconnect_raises_and_the_arm_halts(link: RosserialArmLink, firmware: A
     assert_arm_halted(firmware)
 
 
-def test_state_read_renegotiates_after_firmware_dropped_a_silent_host(link: RosserialArmLink, firmware: ArmFirmware):
+def test_state_read_renegotiates_after_firmware_dropped_a_silent_host(
+    link: RosserialArmLink, firmware: ArmFirmware
+):
     # Host says nothing for longer than the firmware's host timeout (2 s firmware time).
     time.sleep(firmware.host_timeout_s / TIME_SCALE + 0.1)
     assert not firmware.snapshot().configured

@@ -8,9 +8,9 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from drivers import base_link as bl
+from drivers.hardware import base_link as bl
 from drivers.messages import wrap_angle
-from sim_stubs.firmware import BaseFirmware
+from sim_stubs.sim.firmware import BaseFirmware
 
 GEOMETRY = {"wheel_radius_m": 0.05, "lx_m": 0.2, "ly_m": 0.15}
 TIME_SCALE = 5.0  # firmware seconds per wall second
@@ -25,9 +25,13 @@ def test_mecanum_inverse_then_forward_kinematics_round_trip():
 
 def test_mecanum_wheel_patterns_for_pure_motions():
     r, k = GEOMETRY["wheel_radius_m"], GEOMETRY["lx_m"] + GEOMETRY["ly_m"]
-    np.testing.assert_allclose(bl.mecanum_wheel_speeds(vx_mps=0.5, vy_mps=0, wz_radps=0, **GEOMETRY), [10.0] * 4)
+    np.testing.assert_allclose(
+        bl.mecanum_wheel_speeds(vx_mps=0.5, vy_mps=0, wz_radps=0, **GEOMETRY), [10.0] * 4
+    )
     # Strafing left: front-left and rear-right turn backwards.
-    np.testing.assert_allclose(bl.mecanum_wheel_speeds(vx_mps=0, vy_mps=0.5, wz_radps=0, **GEOMETRY), [-10.0, 10.0, 10.0, -10.0])
+    np.testing.assert_allclose(
+        bl.mecanum_wheel_speeds(vx_mps=0, vy_mps=0.5, wz_radps=0, **GEOMETRY), [-10.0, 10.0, 10.0, -10.0]
+    )
     # Turning left: the left side runs backwards.
     w = bl.mecanum_wheel_speeds(vx_mps=0, vy_mps=0, wz_radps=1.0, **GEOMETRY)
     np.testing.assert_allclose(w, np.array([-k, k, -k, k]) / r)
@@ -41,7 +45,9 @@ def test_integrate_twist_matches_numerical_integration():
     vx_w = np.cos(yaw) * twist[0] - np.sin(yaw) * twist[1]
     vy_w = np.sin(yaw) * twist[0] + np.cos(yaw) * twist[1]
     expected = (pose0[0] + vx_w.sum() * duration / n, pose0[1] + vy_w.sum() * duration / n)
-    x, y, yaw_end = bl.integrate_twist(pose0, vx_mps=twist[0], vy_mps=twist[1], wz_radps=twist[2], dt_s=duration)
+    x, y, yaw_end = bl.integrate_twist(
+        pose0, vx_mps=twist[0], vy_mps=twist[1], wz_radps=twist[2], dt_s=duration
+    )
     np.testing.assert_allclose((x, y), expected, atol=1e-8)
     assert yaw_end == pytest.approx(wrap_angle(pose0[2] + twist[2] * duration))
 

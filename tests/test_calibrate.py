@@ -27,7 +27,12 @@ def test_views_that_do_not_differ_get_the_best_lower_bound():
 
 
 def test_degenerate_views_are_left_out_of_the_suggestion_and_shown_in_the_table():
-    degenerate = {"alpha_deg": 60, "n_samples": 1000, "decision": "degenerate", "reason": "sample covariance is singular"}
+    degenerate = {
+        "alpha_deg": 60,
+        "n_samples": 1000,
+        "decision": "degenerate",
+        "reason": "sample covariance is singular",
+    }
     views = [_view(0, 1e5, 9e4), degenerate, _view(30, 1.1e5, 9.5e4)]
     assert suggest_threshold(views)[0] == 9.5e4
     assert "60.0  1000 degenerate: sample covariance is singular" in table(views)

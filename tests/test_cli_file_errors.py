@@ -4,7 +4,6 @@ import subprocess
 import sys
 import textwrap
 
-
 from orchestrator.cli import main
 
 GOOD_LEAVES = """\
@@ -61,21 +60,29 @@ def test_missing_required_port_names_the_port(tmp_path, capsys):
 
 
 def test_wrong_type_names_the_port_and_the_expected_type(tmp_path, capsys):
-    path = _tree(tmp_path, '      <SweepViewpoints robot="monitor" target="{t}" n_samples="many" observation="{o}" alpha_deg="{a}"/>')
+    path = _tree(
+        tmp_path,
+        '      <SweepViewpoints robot="monitor" target="{t}" n_samples="many" observation="{o}" alpha_deg="{a}"/>',
+    )
     code, err = _validate(capsys, path)
     assert code == 2
     assert f"{path}:line 4: <SweepViewpoints> port 'n_samples'='many': expected an integer" in err
 
 
 def test_out_of_range_value_names_the_bounds(tmp_path, capsys):
-    path = _tree(tmp_path, '      <SweepViewpoints robot="monitor" target="{t}" radius_m="-1" observation="{o}" alpha_deg="{a}"/>')
+    path = _tree(
+        tmp_path,
+        '      <SweepViewpoints robot="monitor" target="{t}" radius_m="-1" observation="{o}" alpha_deg="{a}"/>',
+    )
     code, err = _validate(capsys, path)
     assert code == 2
     assert "port 'radius_m'=-1: expected a value in [0.05, 10]" in err
 
 
 def test_unknown_port_lists_the_leafs_ports(tmp_path, capsys):
-    path = _tree(tmp_path, '      <DetectTarget robot="monitor" label="bottle" colour="red" target="{target}"/>')
+    path = _tree(
+        tmp_path, '      <DetectTarget robot="monitor" label="bottle" colour="red" target="{target}"/>'
+    )
     code, err = _validate(capsys, path)
     assert code == 2
     assert "<DetectTarget> has no port 'colour' (ports: robot, label, min_score, target)" in err
@@ -85,7 +92,10 @@ def test_unknown_robot_names_the_sites_robots(tmp_path, capsys):
     path = _tree(tmp_path, '      <DetectTarget robot="scout" label="bottle" target="{target}"/>')
     code, err = _validate(capsys, path)
     assert code == 2
-    assert f"{path}:line 4: <DetectTarget> robot 'scout' is not in site 'sim_lab' (robots: manipulator, monitor)" in err
+    assert (
+        f"{path}:line 4: <DetectTarget> robot 'scout' is not in site 'sim_lab' (robots: manipulator, monitor)"
+        in err
+    )
 
 
 def test_robot_of_the_wrong_role_is_refused(tmp_path, capsys):
@@ -96,7 +106,9 @@ def test_robot_of_the_wrong_role_is_refused(tmp_path, capsys):
 
 
 def test_unknown_spot_names_the_sites_spots(tmp_path, capsys):
-    path = _tree(tmp_path, '      <ChooseFreeSpot robot="monitor" spots="A;C" spot="{s}" spot_position="{p}"/>')
+    path = _tree(
+        tmp_path, '      <ChooseFreeSpot robot="monitor" spots="A;C" spot="{s}" spot_position="{p}"/>'
+    )
     code, err = _validate(capsys, path)
     assert code == 2
     assert f"{path}:line 4: <ChooseFreeSpot> spot 'C' is not in site 'sim_lab' (spots: A, B)" in err
@@ -104,7 +116,9 @@ def test_unknown_spot_names_the_sites_spots(tmp_path, capsys):
 
 def test_missing_main_tree_is_named(tmp_path, capsys):
     path = tmp_path / "t.xml"
-    path.write_text('<root main_tree_to_execute="Nope">\n  <BehaviorTree ID="Main"><Sequence><DetectTarget robot="monitor" label="b" target="{t}"/></Sequence></BehaviorTree>\n</root>\n')
+    path.write_text(
+        '<root main_tree_to_execute="Nope">\n  <BehaviorTree ID="Main"><Sequence><DetectTarget robot="monitor" label="b" target="{t}"/></Sequence></BehaviorTree>\n</root>\n'
+    )
     code, err = _validate(capsys, path)
     assert code == 2
     assert f"{path}:line 1: main_tree_to_execute='Nope' but the BehaviorTrees are: Main" in err
@@ -117,23 +131,29 @@ def _site(tmp_path, text):
 
 
 def test_site_with_a_bad_role_names_the_key_and_line(tmp_path, capsys):
-    site = _site(tmp_path, """\
+    site = _site(
+        tmp_path,
+        """\
         name: lab
         robots:
           monitor:
             role: watcher
-        """)
+        """,
+    )
     code, err = _validate(capsys, _tree(tmp_path, GOOD_LEAVES), "--site", site)
     assert code == 2
     assert f"{site}:line 4: robots.monitor.role: Input should be 'monitor' or 'manipulator'" in err
 
 
 def test_site_with_an_unknown_key_names_it(tmp_path, capsys):
-    site = _site(tmp_path, """\
+    site = _site(
+        tmp_path,
+        """\
         name: lab
         robots: {}
         placement_spot: {}
-        """)
+        """,
+    )
     code, err = _validate(capsys, _tree(tmp_path, GOOD_LEAVES), "--site", site)
     assert code == 2
     assert f"{site}:line 3: placement_spot: Extra inputs are not permitted" in err
@@ -147,20 +167,36 @@ def test_site_with_yaml_syntax_error_names_the_line(tmp_path, capsys):
 
 
 def test_monitor_without_camera_calibration_is_refused(tmp_path, capsys):
-    site = _site(tmp_path, """\
+    site = _site(
+        tmp_path,
+        """\
         name: lab
         robots:
           monitor: {role: monitor}
-        """)
+        """,
+    )
     code, err = _validate(capsys, _tree(tmp_path, GOOD_LEAVES), "--site", site)
     assert code == 2
     assert f"{site}:line 3: robots.monitor.camera_to_base: required for a monitor" in err
 
 
 def test_run_of_a_malformed_tree_exits_2_without_a_traceback(tmp_path):
-    path = _tree(tmp_path, '      <Dance/>')
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(path), "--stub", "--record", str(tmp_path / "rec")],
-                          capture_output=True, text=True, timeout=60)
+    path = _tree(tmp_path, "      <Dance/>")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator.cli",
+            "run",
+            str(path),
+            "--stub",
+            "--record",
+            str(tmp_path / "rec"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().count("\n") == 0 and f"{path}:line 4: unknown node <Dance>" in proc.stderr
@@ -180,7 +216,12 @@ def test_sim_run_of_a_malformed_tree_exits_2_before_starting_anything(tmp_path, 
 
 
 def test_unknown_choice_lists_the_allowed_values(tmp_path, capsys):
-    path = _tree(tmp_path, '      <SweepViewpoints robot="monitor" target="{t}" strategy="zigzag" observation="{o}" alpha_deg="{a}"/>')
+    path = _tree(
+        tmp_path,
+        '      <SweepViewpoints robot="monitor" target="{t}" strategy="zigzag" observation="{o}" alpha_deg="{a}"/>',
+    )
     code, err = _validate(capsys, path)
     assert code == 2
-    assert f"{path}:line 4: <SweepViewpoints> port 'strategy'='zigzag': expected one of sweep, symmetric" in err
+    assert (
+        f"{path}:line 4: <SweepViewpoints> port 'strategy'='zigzag': expected one of sweep, symmetric" in err
+    )

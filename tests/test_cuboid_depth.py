@@ -7,8 +7,16 @@ import pytest
 
 from drivers.perception.cuboid_depth import DepthCuboidEstimator, fit_plane_ransac
 from drivers.perception.cuboid_estimator import make_estimator
-from sim_stubs.render_analytic import Box
-from sim_stubs.render_analytic import D435_848, expected_camera_yaw, frame, gt_detection, noisy, scene_at_range, yaw_error_deg
+from sim_stubs.sim.analytic_scene import (
+    D435_848,
+    Box,
+    expected_camera_yaw,
+    frame,
+    gt_detection,
+    noisy,
+    scene_at_range,
+    yaw_error_deg,
+)
 
 
 @pytest.mark.parametrize("yaw_deg", [0.0, 25.0, 50.0, 75.0])
@@ -19,7 +27,9 @@ def test_depth_fit_recovers_dimensions_within_1cm_and_yaw_within_3deg_at_1m(yaw_
     colour, depth = scene.render([box])
     rng = np.random.default_rng(int(yaw_deg))
     est = DepthCuboidEstimator(plane=scene.support_plane() if plane_known else None)
-    e = est.estimate(frame(colour, noisy(depth, D435_848.fx_px, rng), D435_848), gt_detection(scene, box, margin_px=4))
+    e = est.estimate(
+        frame(colour, noisy(depth, D435_848.fx_px, rng), D435_848), gt_detection(scene, box, margin_px=4)
+    )
     assert abs(e.length_m - 0.20) < 0.01 and abs(e.width_m - 0.12) < 0.01 and abs(e.height_m - 0.10) < 0.01
     assert yaw_error_deg(e.yaw_rad, expected_camera_yaw(scene, box)) < 3.0
     centre = scene.to_camera(np.array([box.x_m, box.y_m, box.height_m / 2]))
@@ -30,9 +40,13 @@ def test_depth_fit_outputs_canonical_order_when_the_long_side_faces_away():
     scene, x = scene_at_range(D435_848, pitch_deg=35.0)
     box = Box(x, 0.0, 0.08, 0.18, 0.06, 0.0)  # "width" argument is the longer edge
     colour, depth = scene.render([box])
-    e = DepthCuboidEstimator(plane=scene.support_plane()).estimate(frame(colour, depth, D435_848), gt_detection(scene, box, 4))
+    e = DepthCuboidEstimator(plane=scene.support_plane()).estimate(
+        frame(colour, depth, D435_848), gt_detection(scene, box, 4)
+    )
     assert e.length_m == pytest.approx(0.18, abs=0.01) and e.width_m == pytest.approx(0.08, abs=0.01)
-    assert yaw_error_deg(e.yaw_rad, expected_camera_yaw(scene, Box(x, 0.0, 0.18, 0.08, 0.06, math.pi / 2))) < 3.0
+    assert (
+        yaw_error_deg(e.yaw_rad, expected_camera_yaw(scene, Box(x, 0.0, 0.18, 0.08, 0.06, math.pi / 2))) < 3.0
+    )
 
 
 def test_repeated_estimates_vary_more_at_a_grazing_view_than_a_steep_one():
@@ -43,7 +57,10 @@ def test_repeated_estimates_vary_more_at_a_grazing_view_than_a_steep_one():
         det = gt_detection(scene, box, 4)
         est = DepthCuboidEstimator(plane=scene.support_plane())
         rng = np.random.default_rng(7)
-        s = [est.estimate(frame(colour, noisy(depth, D435_848.fx_px, rng), D435_848, k), det) for k in range(12)]
+        s = [
+            est.estimate(frame(colour, noisy(depth, D435_848.fx_px, rng), D435_848, k), det)
+            for k in range(12)
+        ]
         dims = np.array([(e.length_m, e.width_m, e.height_m) for e in s])
         return float(np.linalg.norm(dims.std(axis=0)))
 
@@ -85,5 +102,7 @@ def test_taller_object_behind_the_box_inside_its_detection_box_is_left_out_of_th
     behind = Box(x + 0.15, 0.0, 0.06, 0.06, 0.205, 0.0)
     colour, depth = scene.render([box, behind])
     e = DepthCuboidEstimator(plane=scene.support_plane()).estimate(
-        frame(colour, noisy(depth, D435_848.fx_px, np.random.default_rng(3)), D435_848), gt_detection(scene, box, 2))
+        frame(colour, noisy(depth, D435_848.fx_px, np.random.default_rng(3)), D435_848),
+        gt_detection(scene, box, 2),
+    )
     assert abs(e.length_m - 0.08) < 0.01 and abs(e.width_m - 0.07) < 0.01 and abs(e.height_m - 0.125) < 0.01

@@ -7,8 +7,7 @@ import pytest
 
 from drivers.perception.cuboid_estimator import make_estimator
 from drivers.perception.cuboid_monocular import MonocularCuboidEstimator
-from sim_stubs.render_analytic import Box
-from sim_stubs.render_analytic import VGA, frame, gt_detection, mean_corner_error_px, scene_at_range
+from sim_stubs.sim.analytic_scene import VGA, Box, frame, gt_detection, mean_corner_error_px, scene_at_range
 
 
 @pytest.mark.parametrize("yaw_deg,y_m", [(0.0, 0.0), (20.0, 0.1), (35.0, -0.1), (60.0, 0.05), (80.0, 0.0)])
@@ -26,8 +25,9 @@ def test_monocular_dimensions_are_metric_through_the_ground_plane():
     scene, x = scene_at_range(VGA, pitch_deg=35.0, range_m=1.0)
     box = Box(x, 0.05, 0.20, 0.12, 0.10, math.radians(30))
     colour, _ = scene.render([box])
-    e = MonocularCuboidEstimator(scene.support_plane()).estimate(frame(colour, np.zeros((480, 640), np.float32), VGA),
-                                                                 gt_detection(scene, box))
+    e = MonocularCuboidEstimator(scene.support_plane()).estimate(
+        frame(colour, np.zeros((480, 640), np.float32), VGA), gt_detection(scene, box)
+    )
     assert e.length_m == pytest.approx(0.20, abs=0.015)
     assert e.width_m == pytest.approx(0.12, abs=0.015)
     assert e.height_m == pytest.approx(0.10, abs=0.015)

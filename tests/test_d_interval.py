@@ -1,10 +1,10 @@
-"""Tests of the exact D-optimality interval (behaviours.d_interval)."""
+"""Tests of the exact D-optimality interval (behaviours.viewpoint.d_interval)."""
 
 import numpy as np
 import pytest
 from scipy import signal, stats
 
-from behaviours.d_interval import d_optimality_interval, log_det_pivot_mean, log_det_pivot_quantiles
+from behaviours.viewpoint.d_interval import d_optimality_interval, log_det_pivot_mean, log_det_pivot_quantiles
 
 SD_M = np.array([0.002, 0.0015, 0.001])  # per-dimension sd, metres
 CORR = np.array([[1.0, 0.3, 0.1], [0.3, 1.0, 0.2], [0.1, 0.2, 1.0]])
@@ -35,8 +35,12 @@ def test_pivot_quantiles_equal_duplication_formula_for_two_parameters(n):
 def test_pivot_quantiles_match_monte_carlo_for_three_parameters():
     rng = np.random.default_rng(3)
     n = 12
-    draws = sum(np.log(stats.chi2.rvs(n - i, size=400_000, random_state=rng)) for i in (1, 2, 3)) - 3 * np.log(n - 1)
-    np.testing.assert_allclose(log_det_pivot_quantiles(n, 3, PROBS[1:4]), np.quantile(draws, PROBS[1:4]), atol=0.02)
+    draws = sum(
+        np.log(stats.chi2.rvs(n - i, size=400_000, random_state=rng)) for i in (1, 2, 3)
+    ) - 3 * np.log(n - 1)
+    np.testing.assert_allclose(
+        log_det_pivot_quantiles(n, 3, PROBS[1:4]), np.quantile(draws, PROBS[1:4]), atol=0.02
+    )
 
 
 def test_pivot_mean_matches_monte_carlo():
@@ -48,7 +52,8 @@ def test_pivot_mean_matches_monte_carlo():
 def test_interval_covers_true_d_in_95_percent_of_2000_draws():
     rng = np.random.default_rng(5)
     hits = [
-        (r := d_optimality_interval(x, level=0.95)).ci_low <= TRUE_D_CM6 <= r.ci_high for x in draw(rng, 30, 2000)
+        (r := d_optimality_interval(x, level=0.95)).ci_low <= TRUE_D_CM6 <= r.ci_high
+        for x in draw(rng, 30, 2000)
     ]
     assert 0.93 <= np.mean(hits) <= 0.97
 
@@ -78,7 +83,7 @@ def _ar1_draws(rng, rho, n, size):
 
 
 def test_effective_sample_size_restores_coverage_for_correlated_frames():
-    from behaviours.shape_samples import effective_sample_size
+    from behaviours.viewpoint.shape_samples import effective_sample_size
 
     rng = np.random.default_rng(8)
     xs = _ar1_draws(rng, 0.8, 200, 600)

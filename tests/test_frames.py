@@ -9,7 +9,9 @@ from drivers import frames
 from drivers.messages import CuboidEstimate, Pose, Vector3
 
 # Optical camera (z forward, x right, y down) looking along base +x, 0.1 m ahead, 0.45 m up.
-T_CM = frames.matrix_from_pose(Pose(frame_id="monitor/base", x_m=0.1, z_m=0.45, roll_rad=-math.pi / 2, yaw_rad=-math.pi / 2))
+T_CM = frames.matrix_from_pose(
+    Pose(frame_id="monitor/base", x_m=0.1, z_m=0.45, roll_rad=-math.pi / 2, yaw_rad=-math.pi / 2)
+)
 
 
 def test_camera_forward_axis_maps_to_base_forward():
@@ -24,7 +26,9 @@ def test_camera_right_and_down_map_to_base_minus_y_and_minus_z():
 
 def test_yawed_monitor_places_camera_point_in_global_frame():
     T_mG = frames.matrix_from_pose(Pose(frame_id="map", x_m=2.0, y_m=1.0, yaw_rad=math.pi / 2))
-    np.testing.assert_allclose(frames.apply(T_mG @ T_CM, np.array([0.0, 0.0, 1.0])), [2.0, 2.1, 0.45], atol=1e-12)
+    np.testing.assert_allclose(
+        frames.apply(T_mG @ T_CM, np.array([0.0, 0.0, 1.0])), [2.0, 2.1, 0.45], atol=1e-12
+    )
 
 
 def test_chain_into_a_yawed_manipulator_frame():
@@ -41,7 +45,9 @@ def test_chain_with_identity_poses_is_the_camera_calibration():
 
 
 def test_invert_undoes_a_general_transform():
-    t = frames.matrix_from_pose(Pose(frame_id="a", x_m=0.3, y_m=-1.2, z_m=0.7, roll_rad=0.2, pitch_rad=-0.4, yaw_rad=2.5))
+    t = frames.matrix_from_pose(
+        Pose(frame_id="a", x_m=0.3, y_m=-1.2, z_m=0.7, roll_rad=0.2, pitch_rad=-0.4, yaw_rad=2.5)
+    )
     np.testing.assert_allclose(frames.invert(t) @ t, np.eye(4), atol=1e-12)
 
 
@@ -56,7 +62,14 @@ def test_pose_matrix_round_trip(rpy):
 def test_camera_cuboid_yaw_becomes_global_heading():
     # Length edge along the camera's x axis (right) = base -y; base faces global +y, so base -y is global +x.
     T_mG = frames.matrix_from_pose(Pose(frame_id="map", x_m=2.0, y_m=1.0, yaw_rad=math.pi / 2))
-    cub = CuboidEstimate(label="box", centre=Vector3(frame_id="cam", x_m=0.0, y_m=0.0, z_m=1.0), yaw_rad=0.0, length_m=0.08, width_m=0.07, height_m=0.125)
+    cub = CuboidEstimate(
+        label="box",
+        centre=Vector3(frame_id="cam", x_m=0.0, y_m=0.0, z_m=1.0),
+        yaw_rad=0.0,
+        length_m=0.08,
+        width_m=0.07,
+        height_m=0.125,
+    )
     g = frames.cuboid_from_camera(cub, T_mG @ T_CM, "map")
     assert g.frame_id == "map"
     assert g.yaw_rad == pytest.approx(0.0, abs=1e-12)
@@ -65,7 +78,14 @@ def test_camera_cuboid_yaw_becomes_global_heading():
 
 
 def test_transform_cuboid_rotates_heading_with_the_frame():
-    cub = CuboidEstimate(label="box", centre=Vector3(frame_id="a", x_m=1.0, y_m=0.0), yaw_rad=0.3, length_m=0.1, width_m=0.05, height_m=0.1)
+    cub = CuboidEstimate(
+        label="box",
+        centre=Vector3(frame_id="a", x_m=1.0, y_m=0.0),
+        yaw_rad=0.3,
+        length_m=0.1,
+        width_m=0.05,
+        height_m=0.1,
+    )
     t = frames.matrix_from_pose(Pose(frame_id="b", yaw_rad=0.5))
     out = frames.transform_cuboid(cub, t, "b")
     assert out.yaw_rad == pytest.approx(0.8)

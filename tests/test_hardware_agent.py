@@ -9,9 +9,9 @@ import pytest
 import zenoh
 
 from drivers.messages import CommandState, GraspCommand, Pose, Vector3
-from drivers.zenoh_client import ZenohManipulatorClient
-from drivers.zenoh_config import ZenohSettings, router_config
-from sim_stubs.firmware import ArmFirmware, BaseFirmware
+from drivers.zenoh.client import ZenohManipulatorClient
+from drivers.zenoh.config import ZenohSettings, router_config
+from sim_stubs.sim.firmware import ArmFirmware, BaseFirmware
 from tests.zenoh_processes import Proc, free_port, write_site
 
 
@@ -59,15 +59,23 @@ def test_hardware_agent_drives_the_base_and_arm_through_the_serial_ports(tmp_pat
         agent = Proc(["agent", "manipulator", "--site", str(site)], tmp_path / "agent.log")
         try:
             agent.wait_for("serving manipulator (hardware", timeout_s=20)
-            client = ZenohManipulatorClient(session, prefix="spotter", name="manipulator", request_timeout_s=2.0)
+            client = ZenohManipulatorClient(
+                session, prefix="spotter", name="manipulator", request_timeout_s=2.0
+            )
             client.connect(10.0)
             moved = client.move_base(Pose(frame_id="map", x_m=0.2, y_m=0.1, yaw_rad=0.3))
             assert _await(moved, 20.0) is CommandState.SUCCEEDED, moved.result().reason
             x, y, yaw = base_fw.snapshot().pose
             assert math.hypot(x - 0.2, y - 0.1) < 0.015 and abs(yaw - 0.3) < 0.03
             # Nothing stands in front of the gripper: the arm really closes on air and says so.
-            grasp = client.grasp(GraspCommand(object_centre=Vector3(frame_id="manipulator/base", x_m=0.0, y_m=0.55, z_m=0.35),
-                                              approach_yaw_rad=math.pi / 2, closing_width_m=0.06, object_height_m=0.2))
+            grasp = client.grasp(
+                GraspCommand(
+                    object_centre=Vector3(frame_id="manipulator/base", x_m=0.0, y_m=0.55, z_m=0.35),
+                    approach_yaw_rad=math.pi / 2,
+                    closing_width_m=0.06,
+                    object_height_m=0.2,
+                )
+            )
             assert _await(grasp, 30.0) is CommandState.FAILED
             assert "nothing between the fingers" in grasp.result().reason
             assert arm_fw.snapshot().commands_received > 0

@@ -12,11 +12,11 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 
-from drivers import base_link as bl
 from drivers import frames
-from drivers.link_base_motion import LinkBaseMotion
+from drivers.hardware import base_link as bl
+from drivers.local.base_motion import LinkBaseMotion
 from drivers.messages import CommandState, wrap_angle
-from sim_stubs.firmware import BaseFirmware
+from sim_stubs.sim.firmware import BaseFirmware
 
 START = frames.planar_pose("map", 1.0, 2.0, 0.5)
 

@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 
 from drivers import amir740_kinematics as kin
-from drivers import base_link as bl
 from drivers import frames
-from drivers.arm_link import RosserialArmLink
-from drivers.gripper import LinearGripper
-from drivers.link_base_motion import LinkBaseMotion
-from drivers.local_manipulator import LocalManipulatorDriver
+from drivers.hardware import base_link as bl
+from drivers.hardware.arm_link import RosserialArmLink
+from drivers.hardware.gripper import LinearGripper
+from drivers.local.base_motion import LinkBaseMotion
+from drivers.local.manipulator import LocalManipulatorDriver
 from drivers.messages import CommandState, GraspCommand, PlaceCommand, Pose, Vector3
-from sim_stubs.firmware import ArmFirmware, BaseFirmware
+from sim_stubs.sim.firmware import ArmFirmware, BaseFirmware
 
 NAME = "manip"
 BASE_FRAME = f"{NAME}/base"
@@ -32,7 +32,9 @@ ARM_MOUNT = Pose(frame_id=BASE_FRAME, x_m=0.1, y_m=0.0, z_m=0.3, yaw_rad=-math.p
 OBJECT = Vector3(frame_id=BASE_FRAME, x_m=0.6, y_m=0.0, z_m=0.55)  # 0.5 m ahead of the arm, 0.25 m above it
 OBJECT_WIDTH_M = 0.06
 OBJECT_HEIGHT_M = 0.10
-PLACE_TARGET = Vector3(frame_id=BASE_FRAME, x_m=0.6, y_m=0.15, z_m=0.50)  # where the object's base centre goes
+PLACE_TARGET = Vector3(
+    frame_id=BASE_FRAME, x_m=0.6, y_m=0.15, z_m=0.50
+)  # where the object's base centre goes
 
 
 @dataclasses.dataclass
@@ -73,7 +75,9 @@ class Rig:
 
 def make_rig(*, time_scale: float, world: TinyWorld) -> Iterator[Rig]:
     # Host timeout of 2 s wall, so the firmware keeps the host while a test sits between commands.
-    arm_fw = ArmFirmware(time_scale=time_scale, host_timeout_s=2.0 * time_scale, gripper_obstacle_m=world.between_fingers)
+    arm_fw = ArmFirmware(
+        time_scale=time_scale, host_timeout_s=2.0 * time_scale, gripper_obstacle_m=world.between_fingers
+    )
     base_fw = BaseFirmware(time_scale=time_scale)
     arm_fw.start()
     base_fw.start()
@@ -123,7 +127,12 @@ def slow_rig():
 
 
 def grasp_command(centre: Vector3 = OBJECT, approach_yaw_rad: float = 0.0) -> GraspCommand:
-    return GraspCommand(object_centre=centre, approach_yaw_rad=approach_yaw_rad, closing_width_m=OBJECT_WIDTH_M, object_height_m=OBJECT_HEIGHT_M)
+    return GraspCommand(
+        object_centre=centre,
+        approach_yaw_rad=approach_yaw_rad,
+        closing_width_m=OBJECT_WIDTH_M,
+        object_height_m=OBJECT_HEIGHT_M,
+    )
 
 
 def run(handle, timeout_s: float = 5.0):
@@ -133,9 +142,9 @@ def run(handle, timeout_s: float = 5.0):
 
 def wait_for_reach(rig: Rig, handle) -> None:
     """Bounded wait until the grasp is moving the arm towards the pre-grasp."""
-    assert wait_until(lambda: handle.feedback() == "pre-grasp" and rig.arm_fw.snapshot().moving, timeout_s=2.0), (
-        f"grasp never started reaching (feedback {handle.feedback()!r})"
-    )
+    assert wait_until(
+        lambda: handle.feedback() == "pre-grasp" and rig.arm_fw.snapshot().moving, timeout_s=2.0
+    ), f"grasp never started reaching (feedback {handle.feedback()!r})"
 
 
 def assert_arm_halted(fw: ArmFirmware) -> None:
@@ -156,7 +165,9 @@ def test_grasp_of_a_6cm_object_holds_it_lifted_and_retracted(rig: Rig):
     tool, approach = kin.tool_position_and_approach(snap.angles_rad[:5])
     centre = to_arm(OBJECT)
     forward = centre / np.linalg.norm(centre * [1, 1, 0]) * [1, 1, 0]
-    np.testing.assert_allclose(tool, centre + [0, 0, rig.driver.lift_m] - rig.driver.retreat_distance_m * forward, atol=0.01)
+    np.testing.assert_allclose(
+        tool, centre + [0, 0, rig.driver.lift_m] - rig.driver.retreat_distance_m * forward, atol=0.01
+    )
     np.testing.assert_allclose(approach, forward, atol=0.02)  # gripper kept level, facing the object
 
 
@@ -166,7 +177,9 @@ def test_place_after_grasp_releases_at_the_target_and_retracts(rig: Rig):
     assert result.state is CommandState.SUCCEEDED, result.reason
     assert not rig.driver.holding
     snap = rig.arm_fw.snapshot()
-    assert LinearGripper().opening_m(snap.angles_rad[5]) == pytest.approx(LinearGripper().max_opening_m, abs=1e-3)
+    assert LinearGripper().opening_m(snap.angles_rad[5]) == pytest.approx(
+        LinearGripper().max_opening_m, abs=1e-3
+    )
     # Released with the tool (the object's centre) half the object's height above the target,
     # then backed straight off along the arm's radial line.
     release = to_arm(PLACE_TARGET) + [0, 0, OBJECT_HEIGHT_M / 2]
@@ -189,7 +202,9 @@ def test_grasp_with_nothing_between_the_fingers_fails_and_backs_off_open(empty_r
     assert not empty_rig.driver.holding
     snap = empty_rig.arm_fw.snapshot()
     assert snap.gripper_contact_m is None
-    assert LinearGripper().opening_m(snap.angles_rad[5]) == pytest.approx(LinearGripper().max_opening_m, abs=1e-3)
+    assert LinearGripper().opening_m(snap.angles_rad[5]) == pytest.approx(
+        LinearGripper().max_opening_m, abs=1e-3
+    )
 
 
 # ------------------------------------------------------------------------------ refusals
@@ -216,7 +231,9 @@ def test_approach_slightly_off_the_radial_line_is_turned_onto_it(off_line_rig: R
 
 
 def test_object_wider_than_the_gripper_is_refused_without_motion(rig: Rig):
-    wide = GraspCommand(object_centre=OBJECT, approach_yaw_rad=0.0, closing_width_m=0.095, object_height_m=OBJECT_HEIGHT_M)
+    wide = GraspCommand(
+        object_centre=OBJECT, approach_yaw_rad=0.0, closing_width_m=0.095, object_height_m=OBJECT_HEIGHT_M
+    )
     result = run(rig.driver.grasp(wide))
     assert result.state is CommandState.FAILED
     assert "does not fit" in result.reason
@@ -237,9 +254,9 @@ def test_cancel_mid_grasp_emergency_stops_and_ends_cancelled(slow_rig: Rig):
     handle.cancel()
     result = run(handle, timeout_s=1.0)
     assert result.state is CommandState.CANCELLED
-    assert wait_until(lambda: slow_rig.arm_fw.snapshot().last_command.vel_mradps == (0.0,) * 6, timeout_s=0.5), (
-        "the emergency stop (zero speed) never reached the firmware"
-    )
+    assert wait_until(
+        lambda: slow_rig.arm_fw.snapshot().last_command.vel_mradps == (0.0,) * 6, timeout_s=0.5
+    ), "the emergency stop (zero speed) never reached the firmware"
     assert_arm_halted(slow_rig.arm_fw)
     assert not slow_rig.driver.holding
 
@@ -278,5 +295,7 @@ def test_stop_mid_grasp_halts_the_arm_and_the_next_command_moves_again(slow_rig:
 
 
 def test_idle_link_is_kept_alive_past_the_firmwares_host_timeout(rig: Rig):
-    time.sleep(1.5 * rig.arm_fw.host_timeout_s / rig.arm_fw.clock.time_scale)  # 1.5 host timeouts of silence from us
+    time.sleep(
+        1.5 * rig.arm_fw.host_timeout_s / rig.arm_fw.clock.time_scale
+    )  # 1.5 host timeouts of silence from us
     assert not rig.arm_fw.snapshot().host_lost

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from behaviours.optimality import criteria_from_samples
+from behaviours.viewpoint.optimality import criteria_from_samples
 
 
 def _cube_design(variances_cm2):

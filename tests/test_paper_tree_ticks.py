@@ -8,7 +8,7 @@ from py_trees.common import Status
 from behaviours.context import LeafContext
 from behaviours.leaves import SweepViewpoints
 from drivers.messages import Detection, Vector3
-from sim_stubs.stub_world import StubDelays, StubObject, StubWorld, paper_lab_scenario
+from sim_stubs.stub.world import StubDelays, StubObject, StubWorld, paper_lab_scenario
 from tests.stub_tree import TickedTree
 
 # Stub delays: detect 1 poll, move 2, sample 2. Detect ends on tick 1 and the sweep starts
@@ -54,7 +54,9 @@ def test_view_whose_samples_do_not_vary_is_recorded_degenerate_and_the_sweep_goe
     t = _tree(d_profile={0: math.inf, 10: 1e8})  # inf: the stub repeats one sample, like a frozen estimator
     for tick in range(1, 9):
         t.tick()
-        assert t.status("sweep_viewpoints") is (Status.SUCCESS if tick == 8 else Status.RUNNING), f"tick {tick}"
+        assert t.status("sweep_viewpoints") is (Status.SUCCESS if tick == 8 else Status.RUNNING), (
+            f"tick {tick}"
+        )
         if tick == 4:
             assert "view 0 deg: degenerate samples" in t.leaf("sweep_viewpoints").feedback_message
     first, second = t.report["viewpoints"]
@@ -67,7 +69,10 @@ def test_sweep_fails_naming_a_frozen_stream_when_every_view_is_degenerate():
     t = _tree(d_profile={0: math.inf})
     assert t.run() is Status.FAILURE
     sweep = t.leaf("sweep_viewpoints")
-    assert sweep.feedback_message == "all 36 views gave degenerate samples (estimates that do not vary): is the camera stream frozen?"
+    assert (
+        sweep.feedback_message
+        == "all 36 views gave degenerate samples (estimates that do not vary): is the camera stream frozen?"
+    )
     assert t.status("grasp_short_edge") is Status.INVALID
 
 
@@ -78,7 +83,9 @@ def test_paper_tree_succeeds_places_at_vacant_spot_b_and_verifies():
     assert t.report["placement"]["occupancy"] == {"A": "occupied", "B": "vacant"}
     assert t.report["placement"]["spot"] == "B"
     assert t.report["verified"] is True
-    placed = [o for o in t.world.objects if o.label == "bottle" and math.hypot(o.x_m - 1.2, o.y_m - 0.8) < 0.01]
+    placed = [
+        o for o in t.world.objects if o.label == "bottle" and math.hypot(o.x_m - 1.2, o.y_m - 0.8) < 0.01
+    ]
     assert len(placed) == 1
 
 
@@ -141,9 +148,14 @@ def test_preemption_terminates_the_sweep_and_cancels_its_driver_handle():
     for key in ("/robot", "/target"):
         writer.register_key(key, access=py_trees.common.Access.WRITE)
     writer.set("/robot", "monitor")
-    writer.set("/target", Detection(label="bottle", score=0.9, centre=Vector3(frame_id="map", x_m=0.0, y_m=1.5, z_m=0.35)))
+    writer.set(
+        "/target",
+        Detection(label="bottle", score=0.9, centre=Vector3(frame_id="map", x_m=0.0, y_m=1.5, z_m=0.35)),
+    )
     # Higher-priority branch fails twice, then succeeds: the selector preempts the sweep.
-    guard = py_trees.behaviours.StatusQueue(name="guard", queue=[Status.FAILURE, Status.FAILURE, Status.SUCCESS], eventually=Status.SUCCESS)
+    guard = py_trees.behaviours.StatusQueue(
+        name="guard", queue=[Status.FAILURE, Status.FAILURE, Status.SUCCESS], eventually=Status.SUCCESS
+    )
     root = py_trees.composites.Selector(name="root", memory=False, children=[guard, sweep])
     tree = py_trees.trees.BehaviourTree(root)
     tree.setup(timeout=5.0)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from behaviours.placement_check import verify_placement
+from behaviours.placement.placement_check import verify_placement
 from drivers.messages import ObservedObject, Vector3
 
 SPOT = Vector3(frame_id="map", x_m=1.0, y_m=1.0)

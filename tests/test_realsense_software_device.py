@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from drivers.realsense_camera import CameraIntrinsics, RealSenseCapture
-from drivers.software_camera import SoftwareCamera
+from drivers.camera_types import CameraIntrinsics
+from drivers.hardware.realsense_camera import RealSenseCapture
+from drivers.hardware.software_camera import SoftwareCamera
 
 INTR = CameraIntrinsics(600.0, 600.0, 320.0, 240.0, 640, 480)
 

@@ -27,14 +27,9 @@ The localisation error is switched off here: it is view-independent noise that w
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-
-import grasp_by_view as gbv  # noqa: E402
+from benchmarks import grasp_by_view as gbv
 
 VIEWS_DEG = [0.0, 210.0, 330.0]  # an oblique view, the face-on high-D view, the partly occluded low-D view
 TRIALS = 4
@@ -43,12 +38,16 @@ SEED = 0
 
 
 def test_grasps_from_the_highest_d_view_succeed_and_from_the_lowest_d_view_miss_in_simulation():
-    lab, profile, (high, low) = gbv.run_experiment(alphas=VIEWS_DEG, trials=TRIALS, samples=SAMPLES, seed=SEED, sigma_m=0.0, log=None)
+    lab, profile, (high, low) = gbv.run_experiment(
+        alphas=VIEWS_DEG, trials=TRIALS, samples=SAMPLES, seed=SEED, sigma_m=0.0, log=None
+    )
     assert all(v.assessment is not None for v in profile), [v.reason for v in profile]
     assert (high.profile.alpha_deg, low.profile.alpha_deg) == (210.0, 330.0)
     for r in (high, low):
         assert len(r.trials) == TRIALS
-        assert all(t.view.estimate is not None and t.grasp is not None for t in r.trials), [t.view.reason for t in r.trials]
+        assert all(t.view.estimate is not None and t.grasp is not None for t in r.trials), [
+            t.view.reason for t in r.trials
+        ]
 
     d_high = [t.view.assessment.criteria.d_optimality for t in high.trials]
     d_low = [t.view.assessment.criteria.d_optimality for t in low.trials]
@@ -60,7 +59,10 @@ def test_grasps_from_the_highest_d_view_succeed_and_from_the_lowest_d_view_miss_
     s_high, s_low = gbv.summarise(lab, high), gbv.summarise(lab, low)
     assert s_high.successes == TRIALS, s_high.reasons
     assert s_low.successes == 0, s_low.reasons
-    assert s_high.mean_horizontal_err_m < 0.5 * s_low.mean_horizontal_err_m, (s_high.mean_horizontal_err_m, s_low.mean_horizontal_err_m)
+    assert s_high.mean_horizontal_err_m < 0.5 * s_low.mean_horizontal_err_m, (
+        s_high.mean_horizontal_err_m,
+        s_low.mean_horizontal_err_m,
+    )
 
     # Why: the occluded view's estimate is too narrow; the face-on view's is within 1 cm per edge.
     truth = np.array([lab.truth.length_m, lab.truth.width_m, lab.truth.height_m])

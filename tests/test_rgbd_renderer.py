@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from drivers.realsense_camera import CameraIntrinsics
-from sim_stubs import render_analytic as ra
-from sim_stubs.rgbd_renderer import RGBDRenderer, look_at
-from sim_stubs.scene import CameraConfig, ObjectConfig, ObjectState, Scene
+from drivers.camera_types import CameraIntrinsics
+from sim_stubs.sim import analytic_scene as ra
+from sim_stubs.sim.rgbd_renderer import RGBDRenderer, look_at
+from sim_stubs.sim.scene import CameraConfig, ObjectConfig, ObjectState, Scene
 
 FX = 447.0
 CAM = CameraConfig(width_px=424, height_px=240, fx_px=FX / 2, fy_px=FX / 2, cx_px=212.0, cy_px=120.0)
@@ -19,22 +19,54 @@ def _scene(objects=(), camera=CAM, **kw):
     return Scene(name="t", objects=list(objects), camera=camera, **kw)
 
 
-BOX = ObjectConfig(name="box", label="box", shape="box", length_m=0.2, width_m=0.1, height_m=0.15, x_m=1.0, y_m=0.1,
-                   yaw_rad=0.4, on="floor")
-CAN = ObjectConfig(name="can", label="can", shape="cylinder", length_m=0.08, width_m=0.08, height_m=0.12, x_m=0.9, y_m=-0.25,
-                   on="floor", colour_bgr=(200, 100, 50))
+BOX = ObjectConfig(
+    name="box",
+    label="box",
+    shape="box",
+    length_m=0.2,
+    width_m=0.1,
+    height_m=0.15,
+    x_m=1.0,
+    y_m=0.1,
+    yaw_rad=0.4,
+    on="floor",
+)
+CAN = ObjectConfig(
+    name="can",
+    label="can",
+    shape="cylinder",
+    length_m=0.08,
+    width_m=0.08,
+    height_m=0.12,
+    x_m=0.9,
+    y_m=-0.25,
+    on="floor",
+    colour_bgr=(200, 100, 50),
+)
 
 
 def _project(intr, T_cam_in_world, p_w):
     R, o = T_cam_in_world[:3, :3], T_cam_in_world[:3, 3]
     p = (np.atleast_2d(p_w) - o) @ R
-    return np.stack([intr.fx_px * p[:, 0] / p[:, 2] + intr.cx_px, intr.fy_px * p[:, 1] / p[:, 2] + intr.cy_px], 1), p[:, 2]
+    return np.stack(
+        [intr.fx_px * p[:, 0] / p[:, 2] + intr.cx_px, intr.fy_px * p[:, 1] / p[:, 2] + intr.cy_px], 1
+    ), p[:, 2]
 
 
 def _box_corners(o: ObjectConfig):
     c, s = math.cos(o.yaw_rad), math.sin(o.yaw_rad)
-    return np.array([[o.x_m + c * sx * o.length_m / 2 - s * sy * o.width_m / 2, o.y_m + s * sx * o.length_m / 2 + c * sy * o.width_m / 2, z]
-                     for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, o.height_m)])
+    return np.array(
+        [
+            [
+                o.x_m + c * sx * o.length_m / 2 - s * sy * o.width_m / 2,
+                o.y_m + s * sx * o.length_m / 2 + c * sy * o.width_m / 2,
+                z,
+            ]
+            for sx in (-1, 1)
+            for sy in (-1, 1)
+            for z in (0.0, o.height_m)
+        ]
+    )
 
 
 def test_box_renders_where_it_projects_with_analytic_depth():
@@ -70,7 +102,14 @@ def test_clean_depth_matches_the_analytic_table_renderer():
     ts = ra.TableScene(intr, camera_height_m=0.6, pitch_rad=math.radians(35))
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = ts.R_ct, ts.t_ct
-    box = ra.Box(x_m=BOX.x_m - 0.2, y_m=BOX.y_m, length_m=BOX.length_m, width_m=BOX.width_m, height_m=BOX.height_m, yaw_rad=BOX.yaw_rad)
+    box = ra.Box(
+        x_m=BOX.x_m - 0.2,
+        y_m=BOX.y_m,
+        length_m=BOX.length_m,
+        width_m=BOX.width_m,
+        height_m=BOX.height_m,
+        yaw_rad=BOX.yaw_rad,
+    )
     cyl = ra.Cylinder(x_m=CAN.x_m - 0.2, y_m=CAN.y_m, radius_m=CAN.length_m / 2, height_m=CAN.height_m)
     _, ref = ts.render([box, cyl])
     scene = _scene([BOX.model_copy(update={"x_m": box.x_m}), CAN.model_copy(update={"x_m": cyl.x_m})])
@@ -78,7 +117,7 @@ def test_clean_depth_matches_the_analytic_table_renderer():
     both = (ref > 0) & (out.depth_m > 0)
     assert both.mean() > 0.5 and (out.ids >= 0).sum() > 500
     diff = np.abs(out.depth_m[both] - ref[both])
-    assert np.mean((diff > 1e-4)) < 0.002  # silhouette pixels may flip between the two
+    assert np.mean(diff > 1e-4) < 0.002  # silhouette pixels may flip between the two
     assert np.median(diff) < 1e-5
 
 
@@ -120,7 +159,10 @@ def test_grazing_floor_has_holes_beyond_the_threshold_angle():
     noisy = r.render([], T, np.random.default_rng(0)).depth_m
     intr = r.intrinsics
     v, u = np.nonzero(clean > 0)
-    rays = (T[:3, :3] @ np.stack([(u - intr.cx_px) / intr.fx_px, (v - intr.cy_px) / intr.fy_px, np.ones_like(u, float)])).T
+    rays = (
+        T[:3, :3]
+        @ np.stack([(u - intr.cx_px) / intr.fx_px, (v - intr.cy_px) / intr.fy_px, np.ones_like(u, float)])
+    ).T
     incidence = np.arccos(np.abs(rays[:, 2]) / np.linalg.norm(rays, axis=1))
     limit = scene.camera.grazing_hole_rad
     steep, shallow = incidence > limit + 0.01, incidence < limit - 0.03
@@ -166,5 +208,14 @@ def test_silhouettes_get_dropouts_and_flying_pixels():
     assert n > 100
     assert 0.15 < dropped.mean() < 0.45 and 0.03 < flying.mean() < 0.3
     # Away from edges the box face keeps its depth.
-    inner = ids & ~edge & (np.roll(ids, 3, axis=1) & np.roll(ids, -3, axis=1) & np.roll(ids, 3, axis=0) & np.roll(ids, -3, axis=0))
+    inner = (
+        ids
+        & ~edge
+        & (
+            np.roll(ids, 3, axis=1)
+            & np.roll(ids, -3, axis=1)
+            & np.roll(ids, 3, axis=0)
+            & np.roll(ids, -3, axis=0)
+        )
+    )
     assert (np.abs(noisy[inner] - clean.depth_m[inner]) < 0.02).mean() > 0.99

@@ -7,7 +7,7 @@ import pytest
 from orchestrator.cli import main
 from orchestrator.runner import run_tree
 from orchestrator.site import load_site
-from sim_stubs.stub_world import StubDelays, StubWorld, paper_lab_scenario
+from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
 from tests.stub_tree import PAPER_TREE, REPO, SIM_LAB
 
 SITE = load_site(SIM_LAB)
@@ -15,7 +15,9 @@ SITE = load_site(SIM_LAB)
 
 def _run(tmp_path, world=None, **kwargs):
     world = world or StubWorld(paper_lab_scenario())
-    return world, run_tree(PAPER_TREE, site=SITE, drivers=world.drivers(), record_dir=tmp_path / "rec", rate_hz=0, **kwargs)
+    return world, run_tree(
+        PAPER_TREE, site=SITE, drivers=world.drivers(), record_dir=tmp_path / "rec", rate_hz=0, **kwargs
+    )
 
 
 def _events(result):
@@ -26,15 +28,34 @@ def test_successful_run_writes_report_with_the_fixed_keys(tmp_path):
     _, result = _run(tmp_path)
     report = json.loads((result.record_dir / "report.json").read_text())
     assert result.exit_code == 0
-    for key in ("outcome", "failure_reason", "tree", "ticks", "viewpoints", "chosen_viewpoint", "object", "grasp", "placement", "verified"):
+    for key in (
+        "outcome",
+        "failure_reason",
+        "tree",
+        "ticks",
+        "viewpoints",
+        "chosen_viewpoint",
+        "object",
+        "grasp",
+        "placement",
+        "verified",
+    ):
         assert key in report
     assert report["outcome"] == "SUCCESS" and report["failure_reason"] is None
     assert report["ticks"] == result.ticks > 0
     assert set(report["viewpoints"][0]) >= {"alpha_deg", "n_samples", "d_optimality", "log10_d"}
     chosen = report["chosen_viewpoint"]
-    assert (chosen["alpha_deg"], chosen["d_optimality"], chosen["threshold_met"]) == (70.0, report["viewpoints"][-1]["d_optimality"], True)
+    assert (chosen["alpha_deg"], chosen["d_optimality"], chosen["threshold_met"]) == (
+        70.0,
+        report["viewpoints"][-1]["d_optimality"],
+        True,
+    )
     assert report["object"]["manipulator"]["frame_id"] == "manipulator/base"
-    assert report["placement"] == {"spot": "B", "occupancy": {"A": "occupied", "B": "vacant"}, "nearest_object_m": report["placement"]["nearest_object_m"]}
+    assert report["placement"] == {
+        "spot": "B",
+        "occupancy": {"A": "occupied", "B": "vacant"},
+        "nearest_object_m": report["placement"]["nearest_object_m"],
+    }
     assert report["verified"] is True
 
 
@@ -98,10 +119,20 @@ def test_timeout_halts_the_tree_and_fails(tmp_path):
 def test_inspect_tree_reuses_the_leaves_without_moving_the_manipulator(tmp_path):
     world = StubWorld(paper_lab_scenario())
     start = world.manipulator.pose
-    result = run_tree(REPO / "trees" / "inspect_only.xml", site=SITE, drivers=world.drivers(), record_dir=tmp_path / "rec", rate_hz=0)
+    result = run_tree(
+        REPO / "trees" / "inspect_only.xml",
+        site=SITE,
+        drivers=world.drivers(),
+        record_dir=tmp_path / "rec",
+        rate_hz=0,
+    )
     assert result.outcome == "SUCCESS"
     assert world.manipulator.pose == start
-    assert [v["alpha_deg"] for v in result.report["viewpoints"]] == [0.0, 15.0, 30.0]  # 30 deg: scripted 1.5e5 >= 1e5
+    assert [v["alpha_deg"] for v in result.report["viewpoints"]] == [
+        0.0,
+        15.0,
+        30.0,
+    ]  # 30 deg: scripted 1.5e5 >= 1e5
     assert result.report["placement"]["spot"] == "B"
 
 
@@ -122,9 +153,19 @@ def test_every_bundled_tree_validates(tree, capsys):
 
 def test_events_keep_a_failure_that_was_reset_within_the_same_tick(tmp_path):
     world = StubWorld(paper_lab_scenario(d_profile={0: 1e4}))
-    result = run_tree(REPO / "trees" / "cooperative_pick_place.xml", site=SITE, drivers=world.drivers(), record_dir=tmp_path / "rec", rate_hz=0)
+    result = run_tree(
+        REPO / "trees" / "cooperative_pick_place.xml",
+        site=SITE,
+        drivers=world.drivers(),
+        record_dir=tmp_path / "rec",
+        rate_hz=0,
+    )
     assert result.outcome == "SUCCESS"
-    flag = [e["status"] for e in _events(result) if e["type"] == "status" and e["node"].endswith("view_met_threshold")]
+    flag = [
+        e["status"]
+        for e in _events(result)
+        if e["type"] == "status" and e["node"].endswith("view_met_threshold")
+    ]
     assert "FAILURE" in flag
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sim_stubs.scene import SceneError, load_scene
+from sim_stubs.sim.scene import SceneError, load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_LAB = ROOT / "sim_stubs" / "scenes" / "paper_lab.yaml"
@@ -28,12 +28,16 @@ def test_paper_lab_loads_and_matches_the_site():
     assert np.linalg.norm(a[:2] - spots["A"][:2]) < 0.05
     assert a[2] - 0.205 / 2 == pytest.approx(spots["A"][2])
     assert all(np.linalg.norm(c[:2] - spots["B"][:2]) > 0.15 for c in centres.values())
-    assert any(t.contains(*spots["B"][:2]) and t.height_m == pytest.approx(spots["B"][2]) for t in scene.tables)
+    assert any(
+        t.contains(*spots["B"][:2]) and t.height_m == pytest.approx(spots["B"][2]) for t in scene.tables
+    )
     # Distractors stay >= 25 cm from the target.
     target = centres["bottle"]
     assert all(np.linalg.norm(c[:2] - target[:2]) >= 0.25 for n, c in centres.items() if n != "bottle")
     states = scene.initial_states()
-    assert [s.name for s in states] == [o.name for o in scene.objects] and all(s.held_by is None for s in states)
+    assert [s.name for s in states] == [o.name for o in scene.objects] and all(
+        s.held_by is None for s in states
+    )
     assert states[0].centre_m() == pytest.approx(target)
 
 
@@ -56,6 +60,7 @@ def test_unknown_key_names_the_file_and_the_key(tmp_path):
 def test_unknown_shape_names_the_object(tmp_path):
     def mutate(d):
         d["objects"][3]["shape"] = "sphere"
+
     with pytest.raises(SceneError, match=r"objects\.cup\.shape"):
         load_scene(_write(tmp_path, mutate))
 
@@ -63,6 +68,7 @@ def test_unknown_shape_names_the_object(tmp_path):
 def test_cylinder_with_unequal_sides_names_the_object(tmp_path):
     def mutate(d):
         d["objects"][0]["width_m"] = 0.05
+
     with pytest.raises(SceneError, match="cylinder 'bottle'"):
         load_scene(_write(tmp_path, mutate))
 
@@ -71,6 +77,7 @@ def test_unknown_support_names_the_object(tmp_path):
     def mutate(d):
         d["objects"][2].pop(True)  # YAML 1.1 reads the bare key 'on' as True
         d["objects"][2]["on"] = "shelf"
+
     with pytest.raises(SceneError, match="object 'book'.*'shelf'"):
         load_scene(_write(tmp_path, mutate))
 

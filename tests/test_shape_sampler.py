@@ -5,13 +5,12 @@ import math
 import numpy as np
 import pytest
 
+from drivers.hardware.software_camera import SoftwareCamera
 from drivers.messages import Pose
 from drivers.perception.cuboid_depth import DepthCuboidEstimator
 from drivers.perception.shape_sampler import ShapeSampler
 from drivers.perception.tabletop_detector import TabletopDetector
-from drivers.software_camera import SoftwareCamera
-from sim_stubs.render_analytic import Box
-from sim_stubs.render_analytic import VGA, noisy, scene_at_range
+from sim_stubs.sim.analytic_scene import VGA, Box, noisy, scene_at_range
 
 POSE = Pose(frame_id="map", x_m=1.0, y_m=2.0, yaw_rad=0.3)
 
@@ -41,7 +40,9 @@ def test_batch_has_n_samples_with_per_frame_stamps_and_true_dimensions():
     scene, cam, colour, depth = _setup(lambda x: [Box(x, 0.0, 0.20, 0.12, 0.10, math.radians(30))])
     with cam.capture() as cap:
         src = PushingCamera(cam, cap, colour, depth)
-        sampler = ShapeSampler(src, TabletopDetector(label="box"), DepthCuboidEstimator(plane=scene.support_plane()))
+        sampler = ShapeSampler(
+            src, TabletopDetector(label="box"), DepthCuboidEstimator(plane=scene.support_plane())
+        )
         batch = sampler.collect("box", 5, POSE)
     assert len(batch.samples_m) == 5 and batch.observer_pose == POSE
     np.testing.assert_allclose(batch.stamps_s, 100.0 + np.arange(1, 6) / 30, atol=1e-6)
@@ -52,8 +53,12 @@ def test_batch_has_n_samples_with_per_frame_stamps_and_true_dimensions():
 def test_missing_object_fails_with_a_clear_error_after_max_misses():
     scene, cam, colour, depth = _setup(lambda x: [])
     with cam.capture() as cap:
-        sampler = ShapeSampler(PushingCamera(cam, cap, colour, depth), TabletopDetector(label="box", plane=scene.support_plane()),
-                               DepthCuboidEstimator(plane=scene.support_plane()), max_misses=3)
+        sampler = ShapeSampler(
+            PushingCamera(cam, cap, colour, depth),
+            TabletopDetector(label="box", plane=scene.support_plane()),
+            DepthCuboidEstimator(plane=scene.support_plane()),
+            max_misses=3,
+        )
         with pytest.raises(RuntimeError, match="4 frames without a cuboid"):
             sampler.collect("box", 2, POSE)
 
@@ -61,7 +66,10 @@ def test_missing_object_fails_with_a_clear_error_after_max_misses():
 def test_should_stop_ends_collection_early_with_the_samples_so_far():
     scene, cam, colour, depth = _setup(lambda x: [Box(x, 0.0, 0.20, 0.12, 0.10, 0.0)])
     with cam.capture() as cap:
-        sampler = ShapeSampler(PushingCamera(cam, cap, colour, depth), TabletopDetector(label="box"),
-                               DepthCuboidEstimator(plane=scene.support_plane()))
+        sampler = ShapeSampler(
+            PushingCamera(cam, cap, colour, depth),
+            TabletopDetector(label="box"),
+            DepthCuboidEstimator(plane=scene.support_plane()),
+        )
         batch = sampler.collect("box", 10, POSE, should_stop=lambda: len(sampler.samples) >= 3)
     assert len(batch.samples_m) == 3

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from behaviours.d_interval import d_optimality_interval
-from behaviours.shape_samples import canonicalise, effective_sample_size, robust_covariance
+from behaviours.viewpoint.d_interval import d_optimality_interval
+from behaviours.viewpoint.shape_samples import canonicalise, effective_sample_size, robust_covariance
 
 SD_M = np.array([0.002, 0.0015, 0.001])
 MEAN_M = np.array([0.30, 0.20, 0.10])
@@ -67,7 +67,9 @@ def test_robust_covariance_keeps_clean_samples():
     x, _ = clean(rng, 300)
     cov, support = robust_covariance(x * 100.0)
     assert support.mean() > 0.99
-    assert np.log(np.linalg.det(cov) / np.linalg.det(np.cov(x * 100.0, rowvar=False))) == pytest.approx(0.0, abs=0.05)
+    assert np.log(np.linalg.det(cov) / np.linalg.det(np.cov(x * 100.0, rowvar=False))) == pytest.approx(
+        0.0, abs=0.05
+    )
 
 
 def test_effective_sample_size_is_n_for_independent_frames():

@@ -10,9 +10,9 @@ import pytest
 from drivers import frames
 from drivers.messages import Pose
 from drivers.perception.cuboid_estimator import make_estimator
-from sim_stubs.rgbd_renderer import look_at
-from sim_stubs.scene import load_scene
-from sim_stubs.sim_camera import SimCamera, SimLabelDetector, camera_in_world, support_plane
+from sim_stubs.sim.camera import SimCamera, SimLabelDetector, camera_in_world, support_plane
+from sim_stubs.sim.rgbd_renderer import look_at
+from sim_stubs.sim.scene import load_scene
 
 PAPER_LAB = Path(__file__).resolve().parents[1] / "sim_stubs" / "scenes" / "paper_lab.yaml"
 #: sites/sim_lab.yaml's monitor camera_to_base.
@@ -38,8 +38,12 @@ class _World:
 def _monitor_camera(target_m, range_m, bearing_rad):
     """Monitor camera pose ``range_m`` from ``target_m`` along ``bearing_rad``, facing it."""
     d = range_m + CAMERA_TO_BASE.x_m
-    base = Pose(frame_id="map", x_m=target_m[0] + d * math.cos(bearing_rad), y_m=target_m[1] + d * math.sin(bearing_rad),
-                yaw_rad=bearing_rad + math.pi)
+    base = Pose(
+        frame_id="map",
+        x_m=target_m[0] + d * math.cos(bearing_rad),
+        y_m=target_m[1] + d * math.sin(bearing_rad),
+        yaw_rad=bearing_rad + math.pi,
+    )
     return camera_in_world(base, CAMERA_TO_BASE)
 
 
@@ -107,7 +111,9 @@ def test_depth_cuboid_estimator_recovers_the_box_at_one_metre(scene):
     centre = scene.object_centre_m("box")
     # 1 m from the box, 30 deg above it: the top face and two sides are in view.
     bearing, elev = math.radians(100), math.radians(30)
-    eye = centre + np.array([math.cos(bearing) * math.cos(elev), math.sin(bearing) * math.cos(elev), math.sin(elev)])
+    eye = centre + np.array(
+        [math.cos(bearing) * math.cos(elev), math.sin(bearing) * math.cos(elev), math.sin(elev)]
+    )
     world = _World(scene, look_at(eye, centre))
     with SimCamera(scene, world) as cam:
         f = cam.read()
@@ -123,7 +129,9 @@ def test_depth_cuboid_estimator_recovers_the_box_at_one_metre(scene):
 
 def test_depth_sensor_offset_is_undone_by_align(scene):
     """Depth rendered from a sensor 15 mm beside the colour camera lands on the colour pixels."""
-    offset = scene.model_copy(update={"camera": scene.camera.model_copy(update={"depth_to_colour_m": (0.015, 0.0, 0.0)})})
+    offset = scene.model_copy(
+        update={"camera": scene.camera.model_copy(update={"depth_to_colour_m": (0.015, 0.0, 0.0)})}
+    )
     world = _World(offset, _monitor_camera(scene.object_centre_m("bottle"), 1.0, math.pi / 2))
     with SimCamera(offset, world, noise=False) as cam:
         f = cam.read()

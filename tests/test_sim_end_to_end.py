@@ -16,8 +16,25 @@ def _sim_run(tmp_path, seed):
     site = write_site(tmp_path, free_port())
     record = tmp_path / f"rec{seed}"
     proc = subprocess.run(
-        [sys.executable, "-m", "orchestrator.cli", "run", TREE, "--sim", "--site", str(site), "--seed", str(seed), "--record", str(record), "--quiet"],
-        cwd=REPO, capture_output=True, text=True, timeout=180,
+        [
+            sys.executable,
+            "-m",
+            "orchestrator.cli",
+            "run",
+            TREE,
+            "--sim",
+            "--site",
+            str(site),
+            "--seed",
+            str(seed),
+            "--record",
+            str(record),
+            "--quiet",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=180,
     )
     return proc, json.loads((record / "report.json").read_text()), record
 
@@ -31,7 +48,10 @@ def test_simulated_task_places_the_bottle_at_the_vacant_spot_and_verifies(seed0)
     proc, report, _ = seed0
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert report["mode"] == "sim" and report["outcome"] == "SUCCESS"
-    assert report["placement"]["occupancy"] == {"A": "occupied", "B": "vacant"} and report["placement"]["spot"] == "B"
+    assert (
+        report["placement"]["occupancy"] == {"A": "occupied", "B": "vacant"}
+        and report["placement"]["spot"] == "B"
+    )
     assert report["verified"] is True and report["grasp"]["succeeded"] is True
 
 
@@ -45,7 +65,11 @@ def test_report_names_seed_scene_and_detector_and_has_ground_truth(seed0):
 def test_d_of_each_view_comes_from_perception_on_rendered_frames(seed0):
     _, report, _ = seed0
     for v in report["viewpoints"]:
-        assert v["n_samples"] >= 10 and math.isfinite(v["d_optimality"]) and v["ci95"][0] < v["d_optimality"] < v["ci95"][1]
+        assert (
+            v["n_samples"] >= 10
+            and math.isfinite(v["d_optimality"])
+            and v["ci95"][0] < v["d_optimality"] < v["ci95"][1]
+        )
     # The estimated bottle is the rendered one: a few centimetres of the truth, not the stub's exact dims.
     length, width, height = report["object"]["global"]["dims_m"]
     assert abs(height - 0.205) < 0.03 and 0.02 < width <= length < 0.09

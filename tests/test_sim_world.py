@@ -5,11 +5,32 @@ import math
 import pytest
 
 from drivers.messages import Pose
-from sim_stubs.sim_base import SimBase
-from sim_stubs.sim_world import SimObject, WorldState
+from sim_stubs.sim.base import SimBase
+from sim_stubs.sim.world import SimObject, WorldState
 
-BOTTLE = SimObject(name="bottle1", label="bottle", shape="cylinder", length_m=0.06, width_m=0.06, height_m=0.205, x_m=0.0, y_m=1.5, z_m=0.35)
-BOX = SimObject(name="box1", label="box", shape="box", length_m=0.12, width_m=0.07, height_m=0.1, x_m=1.0, y_m=0.0, z_m=0.3, yaw_rad=0.0)
+BOTTLE = SimObject(
+    name="bottle1",
+    label="bottle",
+    shape="cylinder",
+    length_m=0.06,
+    width_m=0.06,
+    height_m=0.205,
+    x_m=0.0,
+    y_m=1.5,
+    z_m=0.35,
+)
+BOX = SimObject(
+    name="box1",
+    label="box",
+    shape="box",
+    length_m=0.12,
+    width_m=0.07,
+    height_m=0.1,
+    x_m=1.0,
+    y_m=0.0,
+    z_m=0.3,
+    yaw_rad=0.0,
+)
 
 
 def _world():
@@ -25,14 +46,21 @@ def test_fingers_centred_on_the_object_hold_it():
 
 def test_fingers_off_by_more_than_the_clearance_miss():
     w = _world()
-    r = w.grip("manipulator", tool_m=(0.016, 1.5, 0.35), closing_axis=(1.0, 0.0, 0.0), opening_m=0.09)  # clearance is 1.5 cm
+    r = w.grip(
+        "manipulator", tool_m=(0.016, 1.5, 0.35), closing_axis=(1.0, 0.0, 0.0), opening_m=0.09
+    )  # clearance is 1.5 cm
     assert r.object is None and "no object between the fingers" in r.reason
 
 
 def test_box_too_long_across_the_fingers_is_not_held_but_fits_the_other_way():
     w = _world()
-    assert w.grip("manipulator", tool_m=(1.0, 0.0, 0.3), closing_axis=(1.0, 0.0, 0.0), opening_m=0.09).object is None  # 12 cm across
-    r = w.grip("manipulator", tool_m=(1.0, 0.0, 0.3), closing_axis=(0.0, 1.0, 0.0), opening_m=0.09)  # 7 cm across
+    assert (
+        w.grip("manipulator", tool_m=(1.0, 0.0, 0.3), closing_axis=(1.0, 0.0, 0.0), opening_m=0.09).object
+        is None
+    )  # 12 cm across
+    r = w.grip(
+        "manipulator", tool_m=(1.0, 0.0, 0.3), closing_axis=(0.0, 1.0, 0.0), opening_m=0.09
+    )  # 7 cm across
     assert r.object == "box1" and r.width_m == pytest.approx(0.07)
 
 

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from behaviours.spot_choice import NoVacantSpot, assess_spot, choose_spot
+from behaviours.placement.spot_choice import NoVacantSpot, assess_spot, choose_spot
 from drivers.messages import ObservedObject, Vector3
 
 

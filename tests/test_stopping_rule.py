@@ -1,12 +1,12 @@
-"""Tests of the group-sequential D rule (behaviours.stopping_rule)."""
+"""Tests of the group-sequential D rule (behaviours.viewpoint.stopping_rule)."""
 
 import functools
 
 import numpy as np
 import pytest
 
-from behaviours.d_interval import log_det_pivot_quantiles
-from behaviours.stopping_rule import Decision, SequentialDRule, geometric_looks
+from behaviours.viewpoint.d_interval import log_det_pivot_quantiles
+from behaviours.viewpoint.stopping_rule import Decision, SequentialDRule, geometric_looks
 
 SD_M = np.array([0.002, 0.0015, 0.001])
 MEAN_M = np.array([0.30, 0.20, 0.10])
@@ -25,12 +25,12 @@ def run(rule, x):
             return result
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def paths(seed):
     return MEAN_M + np.random.default_rng(seed).standard_normal((TRIALS, 1000, 3)).astype(np.float64) * SD_M
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def outcomes(ratio, indifference, seed):
     rule = SequentialDRule(threshold_d=TRUE_D_CM6 / ratio, indifference=indifference)
     res = [run(rule, x) for x in paths(seed)]

@@ -5,7 +5,7 @@ import math
 import pytest
 from py_trees.common import Status
 
-from sim_stubs.stub_world import StubDelays, StubWorld, paper_lab_scenario
+from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
 from tests.stub_tree import REPO, TickedTree
 
 CONFIDENT_TREE = REPO / "trees" / "cooperative_pick_place.xml"

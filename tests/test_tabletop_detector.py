@@ -5,8 +5,7 @@ import math
 import numpy as np
 
 from drivers.perception.tabletop_detector import TabletopDetector
-from sim_stubs.render_analytic import Box, Cylinder
-from sim_stubs.render_analytic import VGA, frame, gt_detection, noisy, scene_at_range
+from sim_stubs.sim.analytic_scene import VGA, Box, Cylinder, frame, gt_detection, noisy, scene_at_range
 
 
 def _scene():

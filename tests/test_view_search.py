@@ -1,11 +1,11 @@
-"""Tests of view-angle planning (behaviours.view_search)."""
+"""Tests of view-angle planning (behaviours.viewpoint.search_plan)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from behaviours.view_search import (
+from behaviours.viewpoint.search_plan import (
     ViewRecord,
     best_view,
     circle_travel_m,
@@ -47,7 +47,9 @@ def test_symmetric_travels_at_most_135_degrees_where_sweep_may_travel_the_circle
     yaw, bearing, r = 0.2, 1.0, 1.5
     sym = symmetric_angles(yaw, bearing, 10.0)
     assert circle_travel_m(sym, r, start_rad=bearing) <= math.radians(135.0 + 22.5) * r + 1e-9
-    assert circle_travel_m(sweep_angles(math.degrees(bearing), 10.0), r) == pytest.approx(math.radians(350.0) * r)
+    assert circle_travel_m(sweep_angles(math.degrees(bearing), 10.0), r) == pytest.approx(
+        math.radians(350.0) * r
+    )
 
 
 def test_circle_travel_takes_the_shorter_arc():

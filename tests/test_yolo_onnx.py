@@ -20,7 +20,8 @@ def _model(path, tensor: np.ndarray, names=NAMES):
         helper.make_node("Add", ["const", "z"], ["output0"]),
     ]
     graph = helper.make_graph(
-        nodes, "g",
+        nodes,
+        "g",
         [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, 640, 640])],
         [helper.make_tensor_value_info("output0", TensorProto.FLOAT, list(tensor.shape))],
         initializer=[const, numpy_helper.from_array(np.zeros((), np.float32), "zero")],
@@ -107,7 +108,7 @@ def test_letterbox_pads_with_114_and_keeps_aspect():
 
 
 def test_detect_on_rgbd_frame_filters_label_and_takes_centre_from_depth(tmp_path):
-    from drivers.realsense_camera import CameraIntrinsics, RGBDFrame
+    from drivers.camera_types import CameraIntrinsics, RGBDFrame
 
     intr = CameraIntrinsics(600.0, 600.0, 320.0, 240.0, 640, 480)
     depth = np.full((480, 640), 1.5, np.float32)
@@ -115,5 +116,7 @@ def test_detect_on_rgbd_frame_filters_label_and_takes_centre_from_depth(tmp_path
     det = YoloOnnxDetector(_model(tmp_path / "v8.onnx", _v8_tensor()))
     (cup,) = det.detect(frame, label="cup")
     # Box centre (400, 220) px at 1.5 m.
-    assert (cup.centre.x_m, cup.centre.y_m, cup.centre.z_m) == pytest.approx(((400 - 320) / 600 * 1.5, (220 - 240) / 600 * 1.5, 1.5))
+    assert (cup.centre.x_m, cup.centre.y_m, cup.centre.z_m) == pytest.approx(
+        ((400 - 320) / 600 * 1.5, (220 - 240) / 600 * 1.5, 1.5)
+    )
     assert cup.stamp_s == 3.0 and cup.box.x1_px == pytest.approx(360.0)

@@ -11,9 +11,9 @@ import pytest
 import zenoh
 
 from drivers.messages import CommandState
-from drivers.zenoh_client import ZenohMonitorClient
-from drivers.zenoh_config import Credentials, ZenohSettings, client_config, router_config
-from drivers.zenoh_wire import GoalRequest, dump
+from drivers.zenoh.client import ZenohMonitorClient
+from drivers.zenoh.config import Credentials, ZenohSettings, client_config, router_config
+from drivers.zenoh.wire import GoalRequest, dump
 from tests.zenoh_processes import REPO, Proc, free_port, start_agent, write_site
 
 PAPER_TREE = str(REPO / "trees" / "paper_original.xml")
@@ -28,7 +28,21 @@ def procs():
 
 
 def _orchestrator(tmp_path, site, procs, *extra):
-    p = Proc(["run", PAPER_TREE, "--site", str(site), "--record", str(tmp_path / "rec"), "--rate", "50", "--quiet", *extra], tmp_path / "orchestrator.log")
+    p = Proc(
+        [
+            "run",
+            PAPER_TREE,
+            "--site",
+            str(site),
+            "--record",
+            str(tmp_path / "rec"),
+            "--rate",
+            "50",
+            "--quiet",
+            *extra,
+        ],
+        tmp_path / "orchestrator.log",
+    )
     procs.append(p)
     return p
 
@@ -96,11 +110,16 @@ def test_frozen_agent_is_detected_after_the_lease(tmp_path, procs):
 
 def test_timed_out_command_fails_its_leaf_with_a_reason(tmp_path, procs):
     site = write_site(tmp_path, free_port(), extra="command_timeouts_s: {move_base: 0.5}\n")
-    procs.append(start_agent(tmp_path, site, "monitor", "manipulator", extra=("--stub-move-polls", "1000000")))
+    procs.append(
+        start_agent(tmp_path, site, "monitor", "manipulator", extra=("--stub-move-polls", "1000000"))
+    )
     orch = _orchestrator(tmp_path, site, procs)
     assert orch.wait(30) == 1
     reason = _report(tmp_path)["failure_reason"]
-    assert "sweep_viewpoints: moving to 0 deg failed: robot 'monitor' did not finish 'move_base' within 0.5 s" in reason
+    assert (
+        "sweep_viewpoints: moving to 0 deg failed: robot 'monitor' did not finish 'move_base' within 0.5 s"
+        in reason
+    )
 
 
 @contextlib.contextmanager
@@ -130,7 +149,11 @@ def _ask(session, key, payload):
     replies = list(session.get(key, payload=payload, timeout=2.0))
     assert len(replies) == 1, f"expected one reply on {key}"
     r = replies[0]
-    return (True, r.ok.payload.to_bytes().decode()) if r.ok is not None else (False, r.err.payload.to_bytes().decode())
+    return (
+        (True, r.ok.payload.to_bytes().decode())
+        if r.ok is not None
+        else (False, r.err.payload.to_bytes().decode())
+    )
 
 
 def _await(handle, timeout_s=5.0):
@@ -144,7 +167,11 @@ def test_malformed_payload_gets_an_error_reply_naming_the_problem(router_and_mon
     session, client, agent = router_and_monitor
     ok, text = _ask(session, "spotter/monitor/cmd/detect", b"{not json")
     assert not ok and "cmd/detect" in text and "Invalid JSON" in text
-    ok, text = _ask(session, "spotter/monitor/cmd/collect_shape_samples", dump(GoalRequest(goal_id="g1", args={"label": "bottle", "n": "many"})))
+    ok, text = _ask(
+        session,
+        "spotter/monitor/cmd/collect_shape_samples",
+        dump(GoalRequest(goal_id="g1", args={"label": "bottle", "n": "many"})),
+    )
     assert not ok and "collect_shape_samples: args.n: Input should be a valid integer" in text
     assert _await(client.detect("bottle")) is CommandState.SUCCEEDED  # still serving
 
@@ -174,8 +201,15 @@ def test_cancel_on_the_client_cancels_the_goal_on_the_robot(tmp_path, procs):
 
 def test_client_without_credentials_cannot_command_a_robot(tmp_path, procs):
     port = free_port()
-    (tmp_path / "users.txt").write_text("orchestrator:orch-secret\nmonitor:mon-secret\nmanipulator:man-secret\n")
-    for user, pw in (("orchestrator", "orch-secret"), ("monitor", "mon-secret"), ("manipulator", "man-secret"), ("intruder", "guess")):
+    (tmp_path / "users.txt").write_text(
+        "orchestrator:orch-secret\nmonitor:mon-secret\nmanipulator:man-secret\n"
+    )
+    for user, pw in (
+        ("orchestrator", "orch-secret"),
+        ("monitor", "mon-secret"),
+        ("manipulator", "man-secret"),
+        ("intruder", "guess"),
+    ):
         (tmp_path / f"{user}.pw").write_text(pw + "\n")
     auth = """\
         access_control: true
@@ -202,7 +236,9 @@ def test_client_without_credentials_cannot_command_a_robot(tmp_path, procs):
             with pytest.raises(zenoh.ZError, match="Unable to connect"):
                 zenoh.open(client_config(settings, creds, connect_timeout_s=1.0))
         # A robot's valid credentials: connected, but access control drops its commands.
-        with zenoh.open(client_config(settings, settings.auth.robots["manipulator"], connect_timeout_s=5.0)) as other:
+        with zenoh.open(
+            client_config(settings, settings.auth.robots["manipulator"], connect_timeout_s=5.0)
+        ) as other:
             assert list(other.get("spotter/monitor/cmd/detect", payload=request, timeout=1.0)) == []
         client.close()
     assert "intruder1" not in agent.text()
@@ -210,16 +246,60 @@ def test_client_without_credentials_cannot_command_a_robot(tmp_path, procs):
 
 def _make_certificates(folder):
     """A throwaway CA and a server certificate for 127.0.0.1, made with the openssl CLI."""
+
     def ssl(*args):
         subprocess.run(["openssl", *args], cwd=folder, check=True, capture_output=True, timeout=60)
 
-    ssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out", "ca.pem", "-days", "2", "-subj", "/CN=spotter-test-ca")
-    ssl("req", "-newkey", "rsa:2048", "-nodes", "-keyout", "server.key", "-out", "server.csr", "-subj", "/CN=localhost")
+    ssl(
+        "req",
+        "-x509",
+        "-newkey",
+        "rsa:2048",
+        "-nodes",
+        "-keyout",
+        "ca.key",
+        "-out",
+        "ca.pem",
+        "-days",
+        "2",
+        "-subj",
+        "/CN=spotter-test-ca",
+    )
+    ssl(
+        "req",
+        "-newkey",
+        "rsa:2048",
+        "-nodes",
+        "-keyout",
+        "server.key",
+        "-out",
+        "server.csr",
+        "-subj",
+        "/CN=localhost",
+    )
     (folder / "ext.cnf").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=CA:FALSE\n")
-    ssl("x509", "-req", "-in", "server.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial", "-out", "server.pem", "-days", "2", "-extfile", "ext.cnf")
+    ssl(
+        "x509",
+        "-req",
+        "-in",
+        "server.csr",
+        "-CA",
+        "ca.pem",
+        "-CAkey",
+        "ca.key",
+        "-CAcreateserial",
+        "-out",
+        "server.pem",
+        "-days",
+        "2",
+        "-extfile",
+        "ext.cnf",
+    )
 
 
-@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command to make test certificates")
+@pytest.mark.skipif(
+    shutil.which("openssl") is None, reason="needs the openssl command to make test certificates"
+)
 def test_paper_tree_runs_over_tls_and_a_plain_tcp_client_is_refused(tmp_path, procs):
     _make_certificates(tmp_path)
     port = free_port()

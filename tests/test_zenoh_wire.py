@@ -4,15 +4,19 @@ import numpy as np
 import pytest
 
 from drivers.messages import CommandResult, CommandState, Detection, Pose, ShapeSampleBatch, Vector3
-from drivers.zenoh_wire import SAMPLES_ENCODING, COMMANDS, WireError, decode_result, encode_result, parse_args
+from drivers.zenoh.wire import COMMANDS, SAMPLES_ENCODING, WireError, decode_result, encode_result, parse_args
 
 
 def _batch(n):
     rng = np.random.default_rng(1)
     x = rng.normal(0.1, 0.01, size=(n, 3))
     return ShapeSampleBatch(
-        label="bottle", frame_id="monitor/camera", samples_m=[tuple(r) for r in x], yaws_rad=list(rng.normal(size=n)),
-        centres_m=[tuple(r) for r in rng.normal(size=(n, 3))], stamps_s=list(np.arange(n) / 30.0),
+        label="bottle",
+        frame_id="monitor/camera",
+        samples_m=[tuple(r) for r in x],
+        yaws_rad=list(rng.normal(size=n)),
+        centres_m=[tuple(r) for r in rng.normal(size=(n, 3))],
+        stamps_s=list(np.arange(n) / 30.0),
         observer_pose=Pose(frame_id="map", x_m=1.0, yaw_rad=0.5),
     )
 
@@ -53,5 +57,9 @@ def test_truncated_binary_result_is_a_wire_error():
 
 
 def test_bad_argument_names_the_field():
-    with pytest.raises(WireError, match=r"observe_spot: args\.radius_m: Input should be greater than or equal to 0"):
-        parse_args("observe_spot", {"spot": "A", "centre": {"frame_id": "map", "x_m": 0, "y_m": 0}, "radius_m": -1})
+    with pytest.raises(
+        WireError, match=r"observe_spot: args\.radius_m: Input should be greater than or equal to 0"
+    ):
+        parse_args(
+            "observe_spot", {"spot": "A", "centre": {"frame_id": "map", "x_m": 0, "y_m": 0}, "radius_m": -1}
+        )

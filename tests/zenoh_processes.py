@@ -24,7 +24,10 @@ def write_site(tmp_path: Path, port: int, extra_zenoh: str = "", extra: str = ""
     """The sim lab's robots and spots with a router on ``port``."""
     base = (REPO / "sites" / "sim_lab.yaml").read_text().split("zenoh:")[0]
     zen = textwrap.indent(textwrap.dedent(extra_zenoh), "  ")
-    text = base + f"zenoh:\n  prefix: spotter\n  router: tcp/127.0.0.1:{port}\n  lease_s: 1.0\n  request_timeout_s: 1.0\n{zen}\n{extra}"
+    text = (
+        base
+        + f"zenoh:\n  prefix: spotter\n  router: tcp/127.0.0.1:{port}\n  lease_s: 1.0\n  request_timeout_s: 1.0\n{zen}\n{extra}"
+    )
     path = tmp_path / "site.yaml"
     path.write_text(text)
     return path
@@ -36,7 +39,13 @@ class Proc:
     def __init__(self, args: list[str], log: Path) -> None:
         self.log = log
         self._out = log.open("w")
-        self.p = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", *args], cwd=REPO, stdout=self._out, stderr=subprocess.STDOUT, start_new_session=True)
+        self.p = subprocess.Popen(
+            [sys.executable, "-m", "orchestrator.cli", *args],
+            cwd=REPO,
+            stdout=self._out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
 
     def text(self) -> str:
         return self.log.read_text()
@@ -67,5 +76,7 @@ class Proc:
 
 
 def start_agent(tmp_path: Path, site: Path, *robots: str, extra: tuple[str, ...] = ()) -> Proc:
-    proc = Proc(["agent", *robots, "--site", str(site), "--stub", *extra], tmp_path / f"agent-{'-'.join(robots)}.log")
+    proc = Proc(
+        ["agent", *robots, "--site", str(site), "--stub", *extra], tmp_path / f"agent-{'-'.join(robots)}.log"
+    )
     return proc

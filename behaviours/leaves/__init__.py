@@ -11,7 +11,16 @@ from behaviours.leaves.verify_placement import VerifyPlacement
 
 LEAVES = {
     cls.__name__: cls
-    for cls in (CheckFlag, DetectTarget, SweepViewpoints, SharePose, GraspShortEdge, ChooseFreeSpot, PlaceObject, VerifyPlacement)
+    for cls in (
+        CheckFlag,
+        DetectTarget,
+        SweepViewpoints,
+        SharePose,
+        GraspShortEdge,
+        ChooseFreeSpot,
+        PlaceObject,
+        VerifyPlacement,
+    )
 }
 
 __all__ = ["LEAVES", *LEAVES]

@@ -15,12 +15,20 @@ class CheckFlag(BehaviourWithPorts):
     """
 
     INPUT_PORTS = {
-        "value": PortInformation(data_type=bool, required=True, description="The flag, usually a blackboard key like {threshold_met}."),
-        "expected": PortInformation(data_type=bool, required=False, default_value=True, description="Value that means SUCCESS."),
+        "value": PortInformation(
+            data_type=bool,
+            required=True,
+            description="The flag, usually a blackboard key like {threshold_met}.",
+        ),
+        "expected": PortInformation(
+            data_type=bool, required=False, default_value=True, description="Value that means SUCCESS."
+        ),
     }
     OUTPUT_PORTS = {}
 
-    def __init__(self, name: str, *, context: LeafContext | None = None, behaviour_class_name: str | None = None) -> None:
+    def __init__(
+        self, name: str, *, context: LeafContext | None = None, behaviour_class_name: str | None = None
+    ) -> None:
         super().__init__(name=name, behaviour_class_name=behaviour_class_name)
 
     def update(self) -> Status:

@@ -6,7 +6,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
-from behaviours.spot_choice import NoVacantSpot, SpotAssessment, assess_spot, choose_spot
+from behaviours.placement.spot_choice import NoVacantSpot, SpotAssessment, assess_spot, choose_spot
 from drivers.messages import SpotObservation, Vector3
 
 
@@ -20,12 +20,20 @@ class ChooseFreeSpot(RobotLeaf):
     ROLE = "monitor"
     INPUT_PORTS = {
         "robot": robot_port("monitor"),
-        "spots": PortInformation(data_type=list[str], required=True, description="Candidate spot names from the site file, ';'-separated."),
-        "radius_m": PortInformation(data_type=float, required=False, default_value=0.2, description="Vacancy radius, metres."),
+        "spots": PortInformation(
+            data_type=list[str],
+            required=True,
+            description="Candidate spot names from the site file, ';'-separated.",
+        ),
+        "radius_m": PortInformation(
+            data_type=float, required=False, default_value=0.2, description="Vacancy radius, metres."
+        ),
     }
     OUTPUT_PORTS = {
         "spot": PortInformation(data_type=str, required=True, description="Chosen spot name."),
-        "spot_position": PortInformation(data_type=Vector3, required=True, description="Chosen spot centre, global frame."),
+        "spot_position": PortInformation(
+            data_type=Vector3, required=True, description="Chosen spot centre, global frame."
+        ),
     }
     PORT_BOUNDS = {"radius_m": (0.0, 5.0)}
     SPOT_PORTS = ("spots",)
@@ -49,7 +57,9 @@ class ChooseFreeSpot(RobotLeaf):
         self._report(None)
         if self.index + 1 < len(self.names):
             self._observe(self.index + 1)
-            return self.running(f"{name} is {self.assessments[name].occupancy}; looking at {self.names[self.index]}")
+            return self.running(
+                f"{name} is {self.assessments[name].occupancy}; looking at {self.names[self.index]}"
+            )
         try:
             chosen = choose_spot(self.assessments)
         except NoVacantSpot as exc:
@@ -66,8 +76,14 @@ class ChooseFreeSpot(RobotLeaf):
         self.send(f"observing spot {name}", self.driver.observe_spot(name, self.centres[name], self.radius_m))
 
     def _report(self, chosen: str | None) -> None:
-        self.context.report.set("placement", {
-            "spot": chosen,
-            "occupancy": {n: a.occupancy for n, a in self.assessments.items()},
-            "nearest_object_m": {n: (a.nearest_m if a.nearest_m != float("inf") else None) for n, a in self.assessments.items()},
-        })
+        self.context.report.set(
+            "placement",
+            {
+                "spot": chosen,
+                "occupancy": {n: a.occupancy for n, a in self.assessments.items()},
+                "nearest_object_m": {
+                    n: (a.nearest_m if a.nearest_m != float("inf") else None)
+                    for n, a in self.assessments.items()
+                },
+            },
+        )

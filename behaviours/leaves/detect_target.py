@@ -20,11 +20,22 @@ class DetectTarget(RobotLeaf):
     ROLE = "monitor"
     INPUT_PORTS = {
         "robot": robot_port("monitor"),
-        "label": PortInformation(data_type=str, required=True, description="Class name of the target, e.g. 'bottle'."),
-        "min_score": PortInformation(data_type=float, required=False, default_value=0.5, description="Lowest accepted detector score, 0..1."),
+        "label": PortInformation(
+            data_type=str, required=True, description="Class name of the target, e.g. 'bottle'."
+        ),
+        "min_score": PortInformation(
+            data_type=float,
+            required=False,
+            default_value=0.5,
+            description="Lowest accepted detector score, 0..1.",
+        ),
     }
     OUTPUT_PORTS = {
-        "target": PortInformation(data_type=Detection, required=True, description="Best detection, centre in the global frame ('map')."),
+        "target": PortInformation(
+            data_type=Detection,
+            required=True,
+            description="Best detection, centre in the global frame ('map').",
+        ),
     }
     PORT_BOUNDS = {"min_score": (0.0, 1.0)}
 
@@ -44,9 +55,20 @@ class DetectTarget(RobotLeaf):
             seen = ", ".join(f"{d.label} ({d.score:.2f})" for d in detections) or "nothing"
             raise LeafFailure(f"no '{self.label}' with score >= {self.min_score:.2f}; saw {seen}")
         best = max(matching, key=lambda d: d.score)
-        T_cG = frames.matrix_from_pose(self.pose_at_detection) @ frames.matrix_from_pose(self.driver.camera_to_base())
+        T_cG = frames.matrix_from_pose(self.pose_at_detection) @ frames.matrix_from_pose(
+            self.driver.camera_to_base()
+        )
         centre = frames.transform_point(best.centre, T_cG, self.pose_at_detection.frame_id)
         target = best.model_copy(update={"centre": centre})
         self._set_output("target", target)
-        self.context.report.set("target", {"label": target.label, "score": target.score, "centre_global_m": [centre.x_m, centre.y_m, centre.z_m]})
-        return self.succeed(f"'{self.label}' at ({centre.x_m:.3f}, {centre.y_m:.3f}) m, score {best.score:.2f}")
+        self.context.report.set(
+            "target",
+            {
+                "label": target.label,
+                "score": target.score,
+                "centre_global_m": [centre.x_m, centre.y_m, centre.z_m],
+            },
+        )
+        return self.succeed(
+            f"'{self.label}' at ({centre.x_m:.3f}, {centre.y_m:.3f}) m, score {best.score:.2f}"
+        )

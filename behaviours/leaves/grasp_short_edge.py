@@ -5,8 +5,8 @@ from __future__ import annotations
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
-from behaviours.base_placement import Unreachable, base_pose_for_reach
-from behaviours.grasp_planning import GraspRefused, plan_short_edge_grasp
+from behaviours.grasp.base_placement import Unreachable, base_pose_for_reach
+from behaviours.grasp.short_edge import GraspRefused, plan_short_edge_grasp
 from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
 from drivers import frames
 from drivers.messages import CuboidEstimate, GraspCommand, Pose, wrap_angle
@@ -31,10 +31,24 @@ class GraspShortEdge(RobotLeaf):
     ROLE = "manipulator"
     INPUT_PORTS = {
         "robot": robot_port("manipulator"),
-        "object": PortInformation(data_type=CuboidEstimate, required=True, description="Object in the global frame ('map')."),
-        "max_opening_m": PortInformation(data_type=float, required=False, default_value=0.09, description="Gripper opening, metres."),
-        "margin_m": PortInformation(data_type=float, required=False, default_value=0.01, description="Opening needed beyond the object, metres."),
-        "standoff_m": PortInformation(data_type=float, required=False, default_value=0.35, description="Object centre to base target, metres."),
+        "object": PortInformation(
+            data_type=CuboidEstimate, required=True, description="Object in the global frame ('map')."
+        ),
+        "max_opening_m": PortInformation(
+            data_type=float, required=False, default_value=0.09, description="Gripper opening, metres."
+        ),
+        "margin_m": PortInformation(
+            data_type=float,
+            required=False,
+            default_value=0.01,
+            description="Opening needed beyond the object, metres.",
+        ),
+        "standoff_m": PortInformation(
+            data_type=float,
+            required=False,
+            default_value=0.35,
+            description="Object centre to base target, metres.",
+        ),
     }
     OUTPUT_PORTS = {}
     PORT_BOUNDS = {"max_opening_m": (0.0, 1.0), "margin_m": (0.0, 1.0), "standoff_m": (0.0, 5.0)}
@@ -44,7 +58,9 @@ class GraspShortEdge(RobotLeaf):
         base_frame = f"{self.get_input('robot')}/base"
         self.pose_at_plan = self.driver.robot_pose()
         if global_obj.frame_id != self.pose_at_plan.frame_id:
-            raise LeafFailure(f"object is in frame '{global_obj.frame_id}', expected the global frame '{self.pose_at_plan.frame_id}' (SharePose's object_global)")
+            raise LeafFailure(
+                f"object is in frame '{global_obj.frame_id}', expected the global frame '{self.pose_at_plan.frame_id}' (SharePose's object_global)"
+            )
         T_aG = frames.matrix_from_pose(self.pose_at_plan)
         obj = frames.transform_cuboid(global_obj, frames.invert(T_aG), base_frame)
         try:
@@ -59,21 +75,31 @@ class GraspShortEdge(RobotLeaf):
             raise LeafFailure(f"grasp refused: {exc}") from None
         self.object = obj
         target_local = self._base_target(obj, base_frame)
-        target = frames.pose_from_matrix(T_aG @ frames.matrix_from_pose(target_local), self.pose_at_plan.frame_id)
-        self.context.report.set("grasp", {
-            "closing_width_m": self.plan.closing_width_m,
-            "clearance_m": self.plan.clearance_m,
-            "approach_yaw_rad": self.plan.approach_yaw_rad,
-            "base_target_global": _pose_list(target),
-            "succeeded": False,
-        })
+        target = frames.pose_from_matrix(
+            T_aG @ frames.matrix_from_pose(target_local), self.pose_at_plan.frame_id
+        )
+        self.context.report.set(
+            "grasp",
+            {
+                "closing_width_m": self.plan.closing_width_m,
+                "clearance_m": self.plan.clearance_m,
+                "approach_yaw_rad": self.plan.approach_yaw_rad,
+                "base_target_global": _pose_list(target),
+                "succeeded": False,
+            },
+        )
         self.send("moving to grasp pose", self.driver.move_base(target))
 
     def _base_target(self, obj: CuboidEstimate, base_frame: str) -> Pose:
         try:
             return base_pose_for_reach(
-                x_m=obj.centre.x_m, y_m=obj.centre.y_m, z_m=obj.centre.z_m, approach_yaw_rad=self.plan.approach_yaw_rad,
-                frame_id=base_frame, arm=self.context.arms.get(self.get_input("robot")), standoff_m=self.get_input("standoff_m"),
+                x_m=obj.centre.x_m,
+                y_m=obj.centre.y_m,
+                z_m=obj.centre.z_m,
+                approach_yaw_rad=self.plan.approach_yaw_rad,
+                frame_id=base_frame,
+                arm=self.context.arms.get(self.get_input("robot")),
+                standoff_m=self.get_input("standoff_m"),
             )
         except Unreachable as exc:
             self.context.report.set("grasp", {"refused": str(exc)})

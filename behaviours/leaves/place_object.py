@@ -7,7 +7,7 @@ import math
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
-from behaviours.base_placement import Unreachable, base_pose_for_reach
+from behaviours.grasp.base_placement import Unreachable, base_pose_for_reach
 from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
 from drivers import frames
 from drivers.messages import CuboidEstimate, PlaceCommand, Pose, Vector3
@@ -24,9 +24,17 @@ class PlaceObject(RobotLeaf):
     ROLE = "manipulator"
     INPUT_PORTS = {
         "robot": robot_port("manipulator"),
-        "spot_position": PortInformation(data_type=Vector3, required=True, description="Spot centre, global frame."),
-        "object": PortInformation(data_type=CuboidEstimate, required=True, description="The held object (its height sets the release height)."),
-        "standoff_m": PortInformation(data_type=float, required=False, default_value=0.35, description="Spot centre to base, metres."),
+        "spot_position": PortInformation(
+            data_type=Vector3, required=True, description="Spot centre, global frame."
+        ),
+        "object": PortInformation(
+            data_type=CuboidEstimate,
+            required=True,
+            description="The held object (its height sets the release height).",
+        ),
+        "standoff_m": PortInformation(
+            data_type=float, required=False, default_value=0.35, description="Spot centre to base, metres."
+        ),
     }
     OUTPUT_PORTS = {}
     PORT_BOUNDS = {"standoff_m": (0.0, 5.0)}
@@ -39,8 +47,13 @@ class PlaceObject(RobotLeaf):
         approach = math.atan2(self.spot.y_m - here.y_m, self.spot.x_m - here.x_m)
         try:
             target = base_pose_for_reach(
-                x_m=self.spot.x_m, y_m=self.spot.y_m, z_m=self.spot.z_m + height / 2, approach_yaw_rad=approach,
-                frame_id=here.frame_id, arm=self.context.arms.get(self.get_input("robot")), standoff_m=standoff,
+                x_m=self.spot.x_m,
+                y_m=self.spot.y_m,
+                z_m=self.spot.z_m + height / 2,
+                approach_yaw_rad=approach,
+                frame_id=here.frame_id,
+                arm=self.context.arms.get(self.get_input("robot")),
+                standoff_m=standoff,
             )
         except Unreachable as exc:
             raise LeafFailure(f"place refused: {exc}") from None

@@ -23,7 +23,9 @@ class LeafFailure(Exception):
 
 def robot_port(role: str) -> PortInformation:
     """Declaration of the ``robot`` input port for a leaf that commands a ``role``."""
-    return PortInformation(data_type=str, required=True, description=f"Name of the {role} robot in the site file.")
+    return PortInformation(
+        data_type=str, required=True, description=f"Name of the {role} robot in the site file."
+    )
 
 
 class RobotLeaf(BehaviourWithPorts):
@@ -126,4 +128,3 @@ class RobotLeaf(BehaviourWithPorts):
         self.feedback_message = reason
         self.logger.debug(f"{self.name}: FAILURE: {reason}")
         return Status.FAILURE
-

@@ -30,11 +30,17 @@ class SharePose(RobotLeaf):
     ROLE = "manipulator"
     INPUT_PORTS = {
         "robot": robot_port("manipulator"),
-        "observation": PortInformation(data_type=ObjectObservation, required=True, description="Monitor's observation (camera frame)."),
+        "observation": PortInformation(
+            data_type=ObjectObservation, required=True, description="Monitor's observation (camera frame)."
+        ),
     }
     OUTPUT_PORTS = {
-        "object": PortInformation(data_type=CuboidEstimate, required=True, description="Object in the manipulator base frame."),
-        "object_global": PortInformation(data_type=CuboidEstimate, required=True, description="Object in the global frame."),
+        "object": PortInformation(
+            data_type=CuboidEstimate, required=True, description="Object in the manipulator base frame."
+        ),
+        "object_global": PortInformation(
+            data_type=CuboidEstimate, required=True, description="Object in the global frame."
+        ),
     }
 
     def start(self) -> None:
@@ -47,9 +53,20 @@ class SharePose(RobotLeaf):
         pose_a = self.driver.robot_pose()
         T_aG = frames.matrix_from_pose(pose_a)
         in_global = frames.cuboid_from_camera(obs.cuboid, T_mG @ T_cm, obs.observer_pose.frame_id)
-        in_base = frames.cuboid_from_camera(obs.cuboid, frames.camera_to_manipulator(T_cm, T_mG, T_aG), f"{self.get_input('robot')}/base")
+        in_base = frames.cuboid_from_camera(
+            obs.cuboid, frames.camera_to_manipulator(T_cm, T_mG, T_aG), f"{self.get_input('robot')}/base"
+        )
         self._set_output("object_global", in_global)
         self._set_output("object", in_base)
-        self.context.report.set("object", {"global": cuboid_report(in_global), "manipulator": cuboid_report(in_base), "label": obs.cuboid.label})
+        self.context.report.set(
+            "object",
+            {
+                "global": cuboid_report(in_global),
+                "manipulator": cuboid_report(in_base),
+                "label": obs.cuboid.label,
+            },
+        )
         c = in_base.centre
-        return self.succeed(f"'{obs.cuboid.label}' at ({c.x_m:.3f}, {c.y_m:.3f}, {c.z_m:.3f}) m in {c.frame_id}")
+        return self.succeed(
+            f"'{obs.cuboid.label}' at ({c.x_m:.3f}, {c.y_m:.3f}, {c.z_m:.3f}) m in {c.frame_id}"
+        )

@@ -9,11 +9,18 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
-from behaviours.shape_samples import DegenerateSamples, canonicalise
-from behaviours.view_evaluation import COVARIANCES, CRITERIA, RULES, ViewAssessment, ViewPolicy, assess_view
-from behaviours.view_search import ViewRecord as SearchRecord
-from behaviours.view_search import best_view, circle_travel_m, plan_view_angles
-from behaviours.viewpoints import bearing_rad, merge_batches, summarise_samples, viewpoint_pose
+from behaviours.viewpoint.assessment import (
+    COVARIANCES,
+    CRITERIA,
+    RULES,
+    ViewAssessment,
+    ViewPolicy,
+    assess_view,
+)
+from behaviours.viewpoint.circle_geometry import bearing_rad, merge_batches, summarise_samples, viewpoint_pose
+from behaviours.viewpoint.search_plan import ViewRecord as SearchRecord
+from behaviours.viewpoint.search_plan import best_view, circle_travel_m, plan_view_angles
+from behaviours.viewpoint.shape_samples import DegenerateSamples, canonicalise
 from drivers import frames
 from drivers.messages import Detection, ObjectObservation, ShapeSampleBatch
 
@@ -22,7 +29,9 @@ NO_VIEW_ACTIONS = ("fail", "best_view")
 
 
 def _port(data_type, default, description):
-    return PortInformation(data_type=data_type, required=False, default_value=default, description=description)
+    return PortInformation(
+        data_type=data_type, required=False, default_value=default, description=description
+    )
 
 
 class SweepViewpoints(RobotLeaf):
@@ -33,7 +42,7 @@ class SweepViewpoints(RobotLeaf):
     the target) or ``symmetric`` (a probe of ``probe_samples`` estimates the object's yaw,
     then each of the 90 deg of distinct views of a cuboid is visited once, from the nearest
     face normal or diagonal). Each view is judged by ``decision_rule`` (see
-    :mod:`behaviours.view_evaluation`). The leaf succeeds at the first view decided "above",
+    :mod:`behaviours.viewpoint.assessment`). The leaf succeeds at the first view decided "above",
     with ``threshold_met`` true. When none is: ``on_no_view='fail'`` fails; ``'best_view'``
     drives back to the view with the highest lower 95 % bound of D and succeeds with
     ``threshold_met`` false (best effort), so the tree can decide what to do.
@@ -42,7 +51,9 @@ class SweepViewpoints(RobotLeaf):
     ROLE = "monitor"
     INPUT_PORTS = {
         "robot": robot_port("monitor"),
-        "target": PortInformation(data_type=Detection, required=True, description="Target detection, centre in the global frame."),
+        "target": PortInformation(
+            data_type=Detection, required=True, description="Target detection, centre in the global frame."
+        ),
         "radius_m": _port(float, 1.0, "Camera-to-object distance, metres."),
         "strategy": _port(str, "sweep", "'sweep' (the paper) or 'symmetric' (90 deg of distinct views)."),
         "step_deg": _port(float, 10.0, "Angle between views, degrees."),
@@ -54,7 +65,9 @@ class SweepViewpoints(RobotLeaf):
         "decision_rule": _port(str, "point", "'point' (the paper) or 'sequential' (decide with confidence)."),
         "alpha": _port(float, 0.05, "sequential: false-'above' rate."),
         "beta": _port(float, 0.05, "sequential: false-'below' rate."),
-        "indifference": _port(float, 1.0, "sequential: rates hold outside [threshold/x, threshold*x]; 1 = at the threshold."),
+        "indifference": _port(
+            float, 1.0, "sequential: rates hold outside [threshold/x, threshold*x]; 1 = at the threshold."
+        ),
         "covariance": _port(str, "sample", "'sample' or 'mcd' (robust to outliers)."),
         "canonical": _port(bool, True, "Fold yaws into 90 deg and swap L1/L2 to match before statistics."),
         "effective_n": _port(bool, True, "Use the effective sample size of correlated frames."),
@@ -62,9 +75,17 @@ class SweepViewpoints(RobotLeaf):
         "on_no_view": _port(str, "fail", "'fail' or 'best_view' (best effort, threshold_met false)."),
     }
     OUTPUT_PORTS = {
-        "observation": PortInformation(data_type=ObjectObservation, required=True, description="Cuboid from the chosen view, camera frame."),
-        "alpha_deg": PortInformation(data_type=float, required=True, description="Chosen view angle, degrees."),
-        "threshold_met": PortInformation(data_type=bool, required=True, description="False when the view is a best-effort fallback."),
+        "observation": PortInformation(
+            data_type=ObjectObservation,
+            required=True,
+            description="Cuboid from the chosen view, camera frame.",
+        ),
+        "alpha_deg": PortInformation(
+            data_type=float, required=True, description="Chosen view angle, degrees."
+        ),
+        "threshold_met": PortInformation(
+            data_type=bool, required=True, description="False when the view is a best-effort fallback."
+        ),
     }
     PORT_BOUNDS = {
         "radius_m": (0.05, 10.0),
@@ -91,10 +112,16 @@ class SweepViewpoints(RobotLeaf):
         self.strategy = self.get_input("strategy")
         self.on_no_view = self.get_input("on_no_view")
         self.policy = ViewPolicy(
-            criterion=self.get_input("criterion"), threshold=self.get_input("threshold"), rule=self.get_input("decision_rule"),
-            n_samples=self.get_input("n_samples"), alpha=self.get_input("alpha"), beta=self.get_input("beta"),
-            indifference=self.get_input("indifference"), covariance=self.get_input("covariance"),
-            canonical=self.get_input("canonical"), effective_n=self.get_input("effective_n"),
+            criterion=self.get_input("criterion"),
+            threshold=self.get_input("threshold"),
+            rule=self.get_input("decision_rule"),
+            n_samples=self.get_input("n_samples"),
+            alpha=self.get_input("alpha"),
+            beta=self.get_input("beta"),
+            indifference=self.get_input("indifference"),
+            covariance=self.get_input("covariance"),
+            canonical=self.get_input("canonical"),
+            effective_n=self.get_input("effective_n"),
         )
         problems = self.policy.problems()
         if self.strategy not in STRATEGIES:
@@ -112,7 +139,10 @@ class SweepViewpoints(RobotLeaf):
         self.visited: list[float] = []
         self._report()
         if self.strategy == "symmetric":
-            self.send("probing the object's yaw", self.driver.collect_shape_samples(self.target.label, self.get_input("probe_samples")))
+            self.send(
+                "probing the object's yaw",
+                self.driver.collect_shape_samples(self.target.label, self.get_input("probe_samples")),
+            )
         else:
             self._plan(object_yaw_rad=0.0)
 
@@ -122,7 +152,9 @@ class SweepViewpoints(RobotLeaf):
             return Status.RUNNING
         if self.phase.startswith("probing"):
             self._plan(object_yaw_rad=self._yaw_from_probe(result.value))
-            return self.running(f"object yaw {math.degrees(self.object_yaw):.0f} deg; {len(self.bearings)} views planned")
+            return self.running(
+                f"object yaw {math.degrees(self.object_yaw):.0f} deg; {len(self.bearings)} views planned"
+            )
         if self.phase.startswith("moving to best"):
             return self._succeed_with(self.best_index, threshold_met=False)
         if self.phase.startswith("moving"):
@@ -153,11 +185,19 @@ class SweepViewpoints(RobotLeaf):
     def _plan(self, object_yaw_rad: float) -> None:
         self.object_yaw = object_yaw_rad
         first = self.bearing0 + math.radians(self.get_input("start_deg"))
-        current = first if self.strategy == "sweep" else bearing_rad(self.target.centre, self.driver.robot_pose())
-        self.bearings = [float(b) for b in plan_view_angles(
-            self.strategy, object_yaw_rad=object_yaw_rad, current_bearing_rad=current,
-            step_deg=self.get_input("step_deg"), span_deg=self.get_input("span_deg"),
-        )]
+        current = (
+            first if self.strategy == "sweep" else bearing_rad(self.target.centre, self.driver.robot_pose())
+        )
+        self.bearings = [
+            float(b)
+            for b in plan_view_angles(
+                self.strategy,
+                object_yaw_rad=object_yaw_rad,
+                current_bearing_rad=current,
+                step_deg=self.get_input("step_deg"),
+                span_deg=self.get_input("span_deg"),
+            )
+        ]
         self._go_to(0)
 
     def _yaw_from_probe(self, probe: ShapeSampleBatch) -> float:
@@ -170,30 +210,48 @@ class SweepViewpoints(RobotLeaf):
 
     def _go_to(self, index: int) -> None:
         self.view = index
-        pose = viewpoint_pose(self.target.centre, self.bearings[index], radius_m=self.radius_m, camera_forward_m=self.camera_to_base.x_m)
+        pose = viewpoint_pose(
+            self.target.centre,
+            self.bearings[index],
+            radius_m=self.radius_m,
+            camera_forward_m=self.camera_to_base.x_m,
+        )
         self.send(f"moving to {self._alpha_deg(index):g} deg", self.driver.move_base(pose))
 
     def _collect_more(self) -> Status:
         have = 0 if self.batch is None else len(self.batch.samples_m)
         more = self.policy.next_batch(have)
-        self.send(f"sampling at {self._alpha_deg(self.view):g} deg ({have} so far)", self.driver.collect_shape_samples(self.target.label, more))
+        self.send(
+            f"sampling at {self._alpha_deg(self.view):g} deg ({have} so far)",
+            self.driver.collect_shape_samples(self.target.label, more),
+        )
         return Status.RUNNING
 
     def _no_view_above(self) -> Status:
         # visited[i], records[i] and assessments[i] describe the i-th view; degenerate ones have no assessment.
         usable = [i for i, a in enumerate(self.assessments) if a is not None]
         if not usable:
-            raise LeafFailure(f"all {len(self.records)} views gave degenerate samples (estimates that do not vary): "
-                              "is the camera stream frozen?")
-        records = [SearchRecord(bearing_rad=self.visited[i], d_lower=self.assessments[i][1].interval.ci_low,
-                                d_point=self.assessments[i][1].criteria.d_optimality) for i in usable]
+            raise LeafFailure(
+                f"all {len(self.records)} views gave degenerate samples (estimates that do not vary): "
+                "is the camera stream frozen?"
+            )
+        records = [
+            SearchRecord(
+                bearing_rad=self.visited[i],
+                d_lower=self.assessments[i][1].interval.ci_low,
+                d_point=self.assessments[i][1].criteria.d_optimality,
+            )
+            for i in usable
+        ]
         self.best_index = usable[best_view(records).index]
         r = self.records[self.best_index]
         summary = f"no view of {len(self.records)} decided above {self.policy.criterion} >= {self.policy.threshold:.3g}; best lower 95% bound {r['ci95'][0]:.3g} at {r['alpha_deg']:g} deg"
         if self.on_no_view == "fail":
             raise LeafFailure(summary)
         bearing = self.visited[self.best_index]
-        pose = viewpoint_pose(self.target.centre, bearing, radius_m=self.radius_m, camera_forward_m=self.camera_to_base.x_m)
+        pose = viewpoint_pose(
+            self.target.centre, bearing, radius_m=self.radius_m, camera_forward_m=self.camera_to_base.x_m
+        )
         self.visited.append(bearing)
         self.send(f"moving to best view {r['alpha_deg']:g} deg", self.driver.move_base(pose))
         return self.running(summary + "; returning there (best effort)")
@@ -210,12 +268,20 @@ class SweepViewpoints(RobotLeaf):
         self._set_output("observation", obs)
         self._set_output("alpha_deg", float(record["alpha_deg"]))
         self._set_output("threshold_met", threshold_met)
-        self.context.report.set("chosen_viewpoint", {
-            "alpha_deg": record["alpha_deg"], "d_optimality": record["d_optimality"], "ci95": record["ci95"], "threshold_met": threshold_met,
-        })
+        self.context.report.set(
+            "chosen_viewpoint",
+            {
+                "alpha_deg": record["alpha_deg"],
+                "d_optimality": record["d_optimality"],
+                "ci95": record["ci95"],
+                "threshold_met": threshold_met,
+            },
+        )
         self._report()
         kind = "threshold met" if threshold_met else "best effort, threshold not met"
-        return self.succeed(f"view {record['alpha_deg']:g} deg: D = {record['d_optimality']:.3g} cm^-6, 95% CI [{record['ci95'][0]:.3g}, {record['ci95'][1]:.3g}] ({kind})")
+        return self.succeed(
+            f"view {record['alpha_deg']:g} deg: D = {record['d_optimality']:.3g} cm^-6, 95% CI [{record['ci95'][0]:.3g}, {record['ci95'][1]:.3g}] ({kind})"
+        )
 
     # -- records ---------------------------------------------------------------------------
     def _alpha_deg(self, index: int) -> float:
@@ -224,37 +290,42 @@ class SweepViewpoints(RobotLeaf):
     def _record(self, verdict: ViewAssessment) -> None:
         c, ci = verdict.criteria, verdict.interval
         self.assessments.append((self.batch, verdict))
-        self.records.append({
-            "alpha_deg": self._alpha_deg(self.view),
-            "bearing_deg": math.degrees(self.bearings[self.view]),
-            "n_samples": verdict.n_samples,
-            "d_optimality": c.d_optimality,
-            "log10_d": c.log10_d,
-            "d_bias_corrected": ci.d_bias_corrected,
-            "ci95": [ci.ci_low, ci.ci_high],
-            "n_eff": ci.n_eff,
-            "decision": verdict.decision,
-            "a_optimality": c.a_optimality,
-            "e_optimality": c.e_optimality,
-            "criterion_value": c.value(self.policy.criterion),
-            "above_threshold": verdict.above,
-            # Five-number summaries of the canonical samples, for box plots against ground truth.
-            "dims_percentiles_m": {
-                name: np.percentile(verdict.samples_m[:, i], [0, 25, 50, 75, 100]).tolist() for i, name in enumerate(("L1", "L2", "L3"))
-            },
-        })
+        self.records.append(
+            {
+                "alpha_deg": self._alpha_deg(self.view),
+                "bearing_deg": math.degrees(self.bearings[self.view]),
+                "n_samples": verdict.n_samples,
+                "d_optimality": c.d_optimality,
+                "log10_d": c.log10_d,
+                "d_bias_corrected": ci.d_bias_corrected,
+                "ci95": [ci.ci_low, ci.ci_high],
+                "n_eff": ci.n_eff,
+                "decision": verdict.decision,
+                "a_optimality": c.a_optimality,
+                "e_optimality": c.e_optimality,
+                "criterion_value": c.value(self.policy.criterion),
+                "above_threshold": verdict.above,
+                # Five-number summaries of the canonical samples, for box plots against ground truth.
+                "dims_percentiles_m": {
+                    name: np.percentile(verdict.samples_m[:, i], [0, 25, 50, 75, 100]).tolist()
+                    for i, name in enumerate(("L1", "L2", "L3"))
+                },
+            }
+        )
         self._report()
 
     def _record_degenerate(self, reason: str) -> None:
         self.assessments.append(None)
-        self.records.append({
-            "alpha_deg": self._alpha_deg(self.view),
-            "bearing_deg": math.degrees(self.bearings[self.view]),
-            "n_samples": len(self.batch.samples_m),
-            "decision": "degenerate",
-            "reason": reason,
-            "above_threshold": False,
-        })
+        self.records.append(
+            {
+                "alpha_deg": self._alpha_deg(self.view),
+                "bearing_deg": math.degrees(self.bearings[self.view]),
+                "n_samples": len(self.batch.samples_m),
+                "decision": "degenerate",
+                "reason": reason,
+                "above_threshold": False,
+            }
+        )
         self._report()
 
     def _report(self) -> None:
@@ -263,7 +334,20 @@ class SweepViewpoints(RobotLeaf):
         r.set("viewpoints_visited", len(self.records))
         approach = 0.0
         if self.visited:
-            first = viewpoint_pose(self.target.centre, self.visited[0], radius_m=self.radius_m, camera_forward_m=self.camera_to_base.x_m)
+            first = viewpoint_pose(
+                self.target.centre,
+                self.visited[0],
+                radius_m=self.radius_m,
+                camera_forward_m=self.camera_to_base.x_m,
+            )
             approach = math.hypot(first.x_m - self.start_pose.x_m, first.y_m - self.start_pose.y_m)
         r.set("travel_m", approach + circle_travel_m(self.visited, self.radius_m + self.camera_to_base.x_m))
-        r.set("view_search", {"strategy": self.strategy, "decision_rule": self.policy.rule, "criterion": self.policy.criterion, "threshold": self.policy.threshold})
+        r.set(
+            "view_search",
+            {
+                "strategy": self.strategy,
+                "decision_rule": self.policy.rule,
+                "criterion": self.policy.criterion,
+                "threshold": self.policy.threshold,
+            },
+        )

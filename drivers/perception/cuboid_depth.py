@@ -16,12 +16,14 @@ import math
 import cv2
 import numpy as np
 
+from drivers.camera_types import CameraIntrinsics, RGBDFrame
 from drivers.messages import Detection
-from drivers.perception.cuboid_estimator import CuboidFit, SupportPlane, make_cuboid
-from drivers.realsense_camera import CameraIntrinsics, RGBDFrame
+from drivers.perception.cuboid_types import CuboidFit, SupportPlane, make_cuboid
 
 
-def deproject(depth_m: np.ndarray, intr: CameraIntrinsics, x0_px: int = 0, y0_px: int = 0, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def deproject(
+    depth_m: np.ndarray, intr: CameraIntrinsics, x0_px: int = 0, y0_px: int = 0, stride: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
     """Camera-frame points of a depth crop.
 
     Args:
@@ -40,8 +42,13 @@ def deproject(depth_m: np.ndarray, intr: CameraIntrinsics, x0_px: int = 0, y0_px
     return pts, ys * z.shape[1] + xs
 
 
-def fit_plane_ransac(points: np.ndarray, threshold_m: float = 0.006, iterations: int = 48, seed: int = 0,
-                     max_score_points: int = 1500) -> SupportPlane | None:
+def fit_plane_ransac(
+    points: np.ndarray,
+    threshold_m: float = 0.006,
+    iterations: int = 48,
+    seed: int = 0,
+    max_score_points: int = 1500,
+) -> SupportPlane | None:
     """Dominant plane of ``points`` (n, 3) by RANSAC, refined by least squares on the inliers.
 
     Hand-written (vectorised numpy): OpenCV has no 3D plane RANSAC in the headless build.
@@ -87,7 +94,9 @@ def _box_px(detection: Detection, intr: CameraIntrinsics, grow: float = 0.0) -> 
     return x1, y1, x2, y2
 
 
-def drop_other_objects(uv_m: np.ndarray, cell_m: float = 0.01, min_points_per_cell: int = 2, min_region_points: int = 10) -> np.ndarray:
+def drop_other_objects(
+    uv_m: np.ndarray, cell_m: float = 0.01, min_points_per_cell: int = 2, min_region_points: int = 10
+) -> np.ndarray:
     """Mask of the points that do not belong to another object's footprint (plane coordinates, metres).
 
     A detection box also holds whatever stands behind or beside the object; on the table plane
@@ -142,9 +151,18 @@ class DepthCuboidEstimator:
 
     method = "depth"
 
-    def __init__(self, plane: SupportPlane | None = None, min_height_m: float = 0.008, max_height_m: float = 0.6,
-                 ring: float = 0.3, min_points: int = 80, top_band_m: float = 0.012, footprint_cell_m: float = 0.01,
-                 min_edge_m: float = 0.005, frame_id: str = "monitor/camera") -> None:
+    def __init__(
+        self,
+        plane: SupportPlane | None = None,
+        min_height_m: float = 0.008,
+        max_height_m: float = 0.6,
+        ring: float = 0.3,
+        min_points: int = 80,
+        top_band_m: float = 0.012,
+        footprint_cell_m: float = 0.01,
+        min_edge_m: float = 0.005,
+        frame_id: str = "monitor/camera",
+    ) -> None:
         self.plane = plane
         self.min_height_m = min_height_m
         self.max_height_m = max_height_m
@@ -163,12 +181,14 @@ class DepthCuboidEstimator:
         X1, Y1, X2, Y2 = _box_px(detection, intr, grow=self.ring)
         x1, y1, x2, y2 = _box_px(detection, intr)
         crop = frame.depth_m[Y1:Y2, X1:X2].copy()
-        crop[y1 - Y1:y2 - Y1, x1 - X1:x2 - X1] = 0.0
+        crop[y1 - Y1 : y2 - Y1, x1 - X1 : x2 - X1] = 0.0
         stride = max(1, int(math.sqrt(crop.size / 4000.0)))
         pts, _ = deproject(crop, intr, X1, Y1, stride)
         return fit_plane_ransac(pts, seed=int(frame.frame_number))
 
-    def fit(self, frame: RGBDFrame, detection: Detection, plane: SupportPlane | None = None) -> CuboidFit | None:
+    def fit(
+        self, frame: RGBDFrame, detection: Detection, plane: SupportPlane | None = None
+    ) -> CuboidFit | None:
         """Fit a cuboid; None when too few object points remain above the plane or the fit is degenerate.
 
         ``plane`` overrides the estimator's own (e.g. the plane the tabletop detector just
@@ -211,8 +231,16 @@ class DepthCuboidEstimator:
         ac, bc = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
         centre_uv = (ca * ac - sa * bc, sa * ac + ca * bc)
         return make_cuboid(
-            detection.label, plane, centre_uv, (a1 - a0, b1 - b0), angle, height, self.frame_id, frame.stamp_s,
-            self.method, {"n_points": int(len(h)), "n_side_points": n_side},
+            detection.label,
+            plane,
+            centre_uv,
+            (a1 - a0, b1 - b0),
+            angle,
+            height,
+            self.frame_id,
+            frame.stamp_s,
+            self.method,
+            {"n_points": int(len(h)), "n_side_points": n_side},
         )
 
     def _sides(self, uv: np.ndarray, top: np.ndarray, side: np.ndarray, angle: float):

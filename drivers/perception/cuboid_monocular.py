@@ -24,15 +24,19 @@ import time
 import cv2
 import numpy as np
 
+from drivers.camera_types import RGBDFrame
 from drivers.messages import Detection
-from drivers.perception.cuboid_estimator import CuboidFit, SupportPlane, make_cuboid
-from drivers.realsense_camera import RGBDFrame
+from drivers.perception.cuboid_types import CuboidFit, SupportPlane, make_cuboid
 
 # Edges as corner index pairs (corners: bottom 0-3 = B, B+aR, B+aR+aL, B+aL; top 4-7 likewise).
-_EDGES = np.array([[0, 1], [1, 2], [2, 3], [3, 0], [4, 5], [5, 6], [6, 7], [7, 4], [0, 4], [1, 5], [2, 6], [3, 7]])
+_EDGES = np.array(
+    [[0, 1], [1, 2], [2, 3], [3, 0], [4, 5], [5, 6], [6, 7], [7, 4], [0, 4], [1, 5], [2, 6], [3, 7]]
+)
 # Faces as corner quads; the two faces adjacent to each edge.
 _FACES = np.array([[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]])
-_EDGE_FACES = np.array([[0, 2], [0, 3], [0, 4], [0, 5], [1, 2], [1, 3], [1, 4], [1, 5], [2, 5], [2, 3], [3, 4], [4, 5]])
+_EDGE_FACES = np.array(
+    [[0, 2], [0, 3], [0, 4], [0, 5], [1, 2], [1, 3], [1, 4], [1, 5], [2, 5], [2, 3], [3, 4], [4, 5]]
+)
 
 
 def _solve_along(p0: np.ndarray, d: np.ndarray, coord: np.ndarray, axis: int) -> np.ndarray:
@@ -41,8 +45,8 @@ def _solve_along(p0: np.ndarray, d: np.ndarray, coord: np.ndarray, axis: int) ->
     with np.errstate(divide="ignore", invalid="ignore"):
         num = coord * p0[..., 2] - p0[..., axis]
         den = d[..., axis] - coord * d[..., 2]
-        l = num / den
-    return np.where(np.isfinite(l) & (l > 0), l, np.inf)
+        length = num / den
+    return np.where(np.isfinite(length) & (length > 0), length, np.inf)
 
 
 class MonocularCuboidEstimator:
@@ -63,11 +67,23 @@ class MonocularCuboidEstimator:
 
     method = "monocular"
 
-    def __init__(self, plane: SupportPlane, yaw_range_rad: float = math.radians(45), yaw_step_rad: float = math.radians(6),
-                 n_contacts: int = 10, box_tolerance_px: float = 3.0, weight_angle: float = 0.8, weight_skew: float = 1.5,
-                 max_skew: float = 3.0, refine: bool = True, frame_id: str = "monitor/camera") -> None:
+    def __init__(
+        self,
+        plane: SupportPlane,
+        yaw_range_rad: float = math.radians(45),
+        yaw_step_rad: float = math.radians(6),
+        n_contacts: int = 10,
+        box_tolerance_px: float = 3.0,
+        weight_angle: float = 0.8,
+        weight_skew: float = 1.5,
+        max_skew: float = 3.0,
+        refine: bool = True,
+        frame_id: str = "monitor/camera",
+    ) -> None:
         if plane is None:
-            raise ValueError("MonocularCuboidEstimator: plane (camera-to-support-plane transform) is required")
+            raise ValueError(
+                "MonocularCuboidEstimator: plane (camera-to-support-plane transform) is required"
+            )
         self.plane = plane
         self.yaw_range_rad = yaw_range_rad
         self.yaw_step_rad = yaw_step_rad
@@ -81,7 +97,9 @@ class MonocularCuboidEstimator:
         self._lsd = cv2.createLineSegmentDetector() if hasattr(cv2, "createLineSegmentDetector") else None
 
     # ---- geometry -------------------------------------------------------------------------
-    def proposals(self, box: tuple[float, float, float, float], K: np.ndarray, yaws: np.ndarray, contacts_px: np.ndarray):
+    def proposals(
+        self, box: tuple[float, float, float, float], K: np.ndarray, yaws: np.ndarray, contacts_px: np.ndarray
+    ):
         """All proposals for the yaw and contact samples.
 
         Returns:
@@ -117,18 +135,27 @@ class MonocularCuboidEstimator:
         for variant in (0, 1):
             first, second = (aRb, aLb) if variant == 0 else (aLb, aRb)
             edge_first, edge_check = (xn2, x1) if variant == 0 else (xn1, x2)
-            l1 = np.minimum(_solve_along(Bb, first, edge_first, 0), _solve_along(Bb + hn, first, edge_first, 0))
+            l1 = np.minimum(
+                _solve_along(Bb, first, edge_first, 0), _solve_along(Bb + hn, first, edge_first, 0)
+            )
             l1 = np.broadcast_to(l1, (Y, C, len(hs)))
             P0 = Bb + l1[..., None] * first + hn
             l2 = _solve_along(P0, np.broadcast_to(second, P0.shape), yn1, 1)
-            corners = self._corners(np.broadcast_to(Bb, P0.shape), l1[..., None] * first, l2[..., None] * second, np.broadcast_to(hn, P0.shape))
+            corners = self._corners(
+                np.broadcast_to(Bb, P0.shape),
+                l1[..., None] * first,
+                l2[..., None] * second,
+                np.broadcast_to(hn, P0.shape),
+            )
             uv = self._project(corners, K)
             resid = (uv[..., 0].min(-1) - x1) if variant == 0 else (uv[..., 0].max(-1) - x2)
             ok = np.isfinite(l1) & np.isfinite(l2) & np.isfinite(resid)
             resid = np.where(ok, resid, np.nan)
             # First sign change of the residual along h, linear interpolation.
             s = np.sign(resid)
-            change = (s[..., :-1] * s[..., 1:] <= 0) & np.isfinite(resid[..., :-1]) & np.isfinite(resid[..., 1:])
+            change = (
+                (s[..., :-1] * s[..., 1:] <= 0) & np.isfinite(resid[..., :-1]) & np.isfinite(resid[..., 1:])
+            )
             has = change.any(-1)
             k = np.argmax(change, axis=-1)
             r0 = np.take_along_axis(resid, k[..., None], -1)[..., 0]
@@ -141,17 +168,42 @@ class MonocularCuboidEstimator:
             # 2-face configuration: the contact corner's own vertical edge touches the side of
             # the box, so the contact is pinned to the box corner and the free parameter is the
             # height (CubeSLAM samples the top corner for this case).
-            Bc = ray_corner = (Kinv @ np.array([x1 if variant == 0 else x2, y2, 1.0]))
+            Bc = ray_corner = Kinv @ np.array([x1 if variant == 0 else x2, y2, 1.0])
             Bc = ray_corner * (-self.plane.offset_m / float(ray_corner @ n))
             yi2, hi2 = np.meshgrid(np.arange(Y), np.arange(len(hs)), indexing="ij")
-            out.append(self._build(np.broadcast_to(Bc, (yi2.size, 3)), yi2.ravel(), hs[hi2.ravel()], variant, aR, aL, right_first,
-                                   yaws, edge_first, yn1))
+            out.append(
+                self._build(
+                    np.broadcast_to(Bc, (yi2.size, 3)),
+                    yi2.ravel(),
+                    hs[hi2.ravel()],
+                    variant,
+                    aR,
+                    aL,
+                    right_first,
+                    yaws,
+                    edge_first,
+                    yn1,
+                )
+            )
         corners = np.concatenate([o[0] for o in out])
         yaw = np.concatenate([o[1] for o in out])
         dims = np.concatenate([o[2] for o in out])
         hh = np.concatenate([o[3] for o in out])
         uv = self._project(corners, K)
-        gap = np.max(np.abs(np.stack([uv[..., 0].min(-1) - x1, uv[..., 1].min(-1) - y1, uv[..., 0].max(-1) - x2, uv[..., 1].max(-1) - y2], -1)), -1)
+        gap = np.max(
+            np.abs(
+                np.stack(
+                    [
+                        uv[..., 0].min(-1) - x1,
+                        uv[..., 1].min(-1) - y1,
+                        uv[..., 0].max(-1) - x2,
+                        uv[..., 1].max(-1) - y2,
+                    ],
+                    -1,
+                )
+            ),
+            -1,
+        )
         keep = (gap < self.box_tolerance_px) & (corners[..., 2].min(-1) > 0.05)
         return corners[keep], yaw[keep], dims[keep], hh[keep]
 
@@ -189,7 +241,9 @@ class MonocularCuboidEstimator:
         m = 10
         X1, Y1 = max(0, int(x1) - m), max(0, int(y1) - m)
         X2, Y2 = min(W, int(math.ceil(x2)) + m), min(H, int(math.ceil(y2)) + m)
-        grey = cv2.cvtColor(image[Y1:Y2, X1:X2], cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image[Y1:Y2, X1:X2]
+        grey = (
+            cv2.cvtColor(image[Y1:Y2, X1:X2], cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image[Y1:Y2, X1:X2]
+        )
         edges = cv2.Canny(grey, 30, 90)
         dist = cv2.distanceTransform(255 - edges, cv2.DIST_L2, 3)
         if self._lsd is not None:
@@ -276,9 +330,22 @@ class MonocularCuboidEstimator:
         footprint = corners[:4].mean(axis=0)
         centre_uv = (float(footprint @ e1), float(footprint @ e2))
         elapsed = time.perf_counter() - t0
-        return make_cuboid(detection.label, self.plane, centre_uv, (float(dims[0]), float(dims[1])), float(yaw), float(h), self.frame_id,
-                           frame.stamp_s, self.method, {"n_proposals": int(n_prop), "score": float(score),
-                                                        "time_per_proposal_s": elapsed / max(n_prop, 1)})
+        return make_cuboid(
+            detection.label,
+            self.plane,
+            centre_uv,
+            (float(dims[0]), float(dims[1])),
+            float(yaw),
+            float(h),
+            self.frame_id,
+            frame.stamp_s,
+            self.method,
+            {
+                "n_proposals": int(n_prop),
+                "score": float(score),
+                "time_per_proposal_s": elapsed / max(n_prop, 1),
+            },
+        )
 
     def _best(self, box, K, yaws, contacts, cues):
         corners, yaw, dims, h = self.proposals(box, K, yaws, contacts)

@@ -12,9 +12,9 @@ from typing import Protocol
 
 import numpy as np
 
+from drivers.camera_types import RGBDFrame
 from drivers.messages import CuboidEstimate, Detection, Pose, ShapeSampleBatch
 from drivers.perception.cuboid_estimator import CuboidEstimator
-from drivers.realsense_camera import RGBDFrame
 
 
 class FrameSource(Protocol):
@@ -41,8 +41,14 @@ class ShapeSampler:
         frame_id: Frame name of the batch (the camera frame).
     """
 
-    def __init__(self, camera: FrameSource, detector: Detector, estimator: CuboidEstimator, max_misses: int = 30,
-                 frame_id: str = "monitor/camera") -> None:
+    def __init__(
+        self,
+        camera: FrameSource,
+        detector: Detector,
+        estimator: CuboidEstimator,
+        max_misses: int = 30,
+        frame_id: str = "monitor/camera",
+    ) -> None:
         self.camera = camera
         self.detector = detector
         self.estimator = estimator
@@ -60,7 +66,9 @@ class ShapeSampler:
     @property
     def progress(self) -> str:
         """Human-readable progress, e.g. '350/1000 samples'."""
-        return f"{len(self.samples)}/{self.n} samples" + (f", {self.misses} frames missed" if self.misses else "")
+        return f"{len(self.samples)}/{self.n} samples" + (
+            f", {self.misses} frames missed" if self.misses else ""
+        )
 
     @property
     def done(self) -> bool:
@@ -73,7 +81,9 @@ class ShapeSampler:
             return None
         if self._last_box is None:
             return max(cands, key=lambda d: d.score)
-        centres = np.array([[(d.box.x1_px + d.box.x2_px) / 2, (d.box.y1_px + d.box.y2_px) / 2] for d in cands])
+        centres = np.array(
+            [[(d.box.x1_px + d.box.x2_px) / 2, (d.box.y1_px + d.box.y2_px) / 2] for d in cands]
+        )
         return cands[int(np.argmin(np.linalg.norm(centres - self._last_box, axis=1)))]
 
     def step(self) -> CuboidEstimate | None:
@@ -88,7 +98,9 @@ class ShapeSampler:
         if est is None:
             self.misses += 1
             if self.misses > self.max_misses:
-                raise RuntimeError(f"shape sampling of {self.label!r}: {self.misses} frames without a cuboid ({self.progress})")
+                raise RuntimeError(
+                    f"shape sampling of {self.label!r}: {self.misses} frames without a cuboid ({self.progress})"
+                )
             return None
         self._last_box = np.array([(det.box.x1_px + det.box.x2_px) / 2, (det.box.y1_px + det.box.y2_px) / 2])
         self.samples.append((est, frame.stamp_s))
@@ -106,7 +118,9 @@ class ShapeSampler:
             observer_pose=observer_pose,
         )
 
-    def collect(self, label: str, n: int, observer_pose: Pose, should_stop: Callable[[], bool] | None = None) -> ShapeSampleBatch:
+    def collect(
+        self, label: str, n: int, observer_pose: Pose, should_stop: Callable[[], bool] | None = None
+    ) -> ShapeSampleBatch:
         """Run until ``n`` samples (or ``should_stop()``), then return the batch."""
         self.reset(label, n)
         while not self.done and not (should_stop and should_stop()):

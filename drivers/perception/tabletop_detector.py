@@ -13,10 +13,10 @@ import math
 import cv2
 import numpy as np
 
+from drivers.camera_types import RGBDFrame
 from drivers.messages import BoundingBox2D, Detection, Vector3
 from drivers.perception.cuboid_depth import fit_plane_ransac
-from drivers.perception.cuboid_estimator import SupportPlane
-from drivers.realsense_camera import RGBDFrame
+from drivers.perception.cuboid_types import SupportPlane
 
 
 class TabletopDetector:
@@ -33,9 +33,17 @@ class TabletopDetector:
         frame_id: Frame name of the detection centres.
     """
 
-    def __init__(self, plane: SupportPlane | None = None, label: str = "object", min_height_m: float = 0.012,
-                 max_height_m: float = 0.5, min_area_px: int = 300, step_px: int = 2, depth_jump_m: float = 0.03,
-                 frame_id: str = "monitor/camera") -> None:
+    def __init__(
+        self,
+        plane: SupportPlane | None = None,
+        label: str = "object",
+        min_height_m: float = 0.012,
+        max_height_m: float = 0.5,
+        min_area_px: int = 300,
+        step_px: int = 2,
+        depth_jump_m: float = 0.03,
+        frame_id: str = "monitor/camera",
+    ) -> None:
         self.plane = plane
         self.label = label
         self.min_height_m = min_height_m
@@ -79,11 +87,21 @@ class TabletopDetector:
                 break
             sel = labels == k
             c = np.median(p[sel], axis=0)
-            box = BoundingBox2D(x1_px=float(x * s), y1_px=float(y * s), x2_px=float(min(intr.width_px, (x + w) * s)),
-                                y2_px=float(min(intr.height_px, (y + hgt) * s)))
-            out.append(Detection(label=self.label, score=1.0, box=box,
-                                 centre=Vector3(frame_id=self.frame_id, x_m=float(c[0]), y_m=float(c[1]), z_m=float(c[2])),
-                                 stamp_s=frame.stamp_s))
+            box = BoundingBox2D(
+                x1_px=float(x * s),
+                y1_px=float(y * s),
+                x2_px=float(min(intr.width_px, (x + w) * s)),
+                y2_px=float(min(intr.height_px, (y + hgt) * s)),
+            )
+            out.append(
+                Detection(
+                    label=self.label,
+                    score=1.0,
+                    box=box,
+                    centre=Vector3(frame_id=self.frame_id, x_m=float(c[0]), y_m=float(c[1]), z_m=float(c[2])),
+                    stamp_s=frame.stamp_s,
+                )
+            )
         return out
 
     @staticmethod

@@ -21,8 +21,8 @@ from collections.abc import Mapping, Sequence
 import cv2
 import numpy as np
 
+from drivers.camera_types import RGBDFrame
 from drivers.messages import BoundingBox2D, Detection, Vector3
-from drivers.realsense_camera import RGBDFrame
 
 LAYOUTS = ("yolov5", "yolov8", "nms")
 #: End-to-end exports keep at most a few hundred boxes; raw heads have thousands of anchors.
@@ -47,7 +47,9 @@ class Letterbox:
         return b
 
 
-def letterbox(image: np.ndarray, size_hw: tuple[int, int] = (640, 640), fill: int = 114) -> tuple[np.ndarray, Letterbox]:
+def letterbox(
+    image: np.ndarray, size_hw: tuple[int, int] = (640, 640), fill: int = 114
+) -> tuple[np.ndarray, Letterbox]:
     """Resize keeping aspect ratio (r = min(H/h, W/w)) and pad to ``size_hw`` with ``fill``."""
     h, w = image.shape[:2]
     H, W = size_hw
@@ -68,7 +70,9 @@ def detect_layout(shape: Sequence[int], num_classes: int | None = None) -> str:
         ValueError: the shape matches none of :data:`LAYOUTS`.
     """
     if len(shape) != 3:
-        raise ValueError(f"YOLO ONNX output: unrecognised shape {tuple(shape)}, expected 3 dims (B, N, C) or (B, C, N)")
+        raise ValueError(
+            f"YOLO ONNX output: unrecognised shape {tuple(shape)}, expected 3 dims (B, N, C) or (B, C, N)"
+        )
     _, a, c = (int(s) for s in shape)
     if c == 6 and a <= _MAX_NMS_ROWS:
         return "nms"  # a YOLOv5 head with one class also has 6 columns, but thousands of rows
@@ -92,8 +96,13 @@ def _xywh_to_xyxy(b: np.ndarray) -> np.ndarray:
     return out
 
 
-def decode(output: np.ndarray, layout: str, conf_threshold: float = 0.25, iou_threshold: float = 0.45,
-           max_detections: int = 300) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def decode(
+    output: np.ndarray,
+    layout: str,
+    conf_threshold: float = 0.25,
+    iou_threshold: float = 0.45,
+    max_detections: int = 300,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Decode the first image of a raw YOLO output and run class-aware NMS.
 
     Returns:
@@ -125,12 +134,20 @@ def decode(output: np.ndarray, layout: str, conf_threshold: float = 0.25, iou_th
     return boxes[idx], scores[idx], cls[idx]
 
 
-def nms(boxes_xyxy: np.ndarray, scores: np.ndarray, class_ids: np.ndarray, conf_threshold: float, iou_threshold: float) -> np.ndarray:
+def nms(
+    boxes_xyxy: np.ndarray,
+    scores: np.ndarray,
+    class_ids: np.ndarray,
+    conf_threshold: float,
+    iou_threshold: float,
+) -> np.ndarray:
     """Class-aware NMS (cv2.dnn.NMSBoxesBatched); indices sorted by descending score."""
     if len(boxes_xyxy) == 0:
         return np.zeros(0, dtype=np.int64)
     xywh = np.concatenate([boxes_xyxy[:, :2], boxes_xyxy[:, 2:] - boxes_xyxy[:, :2]], axis=1)
-    idx = cv2.dnn.NMSBoxesBatched(xywh.tolist(), scores.tolist(), [int(c) for c in class_ids], conf_threshold, iou_threshold)
+    idx = cv2.dnn.NMSBoxesBatched(
+        xywh.tolist(), scores.tolist(), [int(c) for c in class_ids], conf_threshold, iou_threshold
+    )
     idx = np.asarray(idx, dtype=np.int64).reshape(-1)
     return idx[np.argsort(-scores[idx], kind="stable")]
 
@@ -174,9 +191,17 @@ class YoloOnnxDetector:
         frame_id: Frame name for the Detection centres.
     """
 
-    def __init__(self, model_path: str, class_names: Sequence[str] | None = None, conf_threshold: float = 0.25,
-                 iou_threshold: float = 0.45, input_size_hw: tuple[int, int] = (640, 640), threads: int = 1,
-                 providers: Sequence[str] = ("CPUExecutionProvider",), frame_id: str = "monitor/camera") -> None:
+    def __init__(
+        self,
+        model_path: str,
+        class_names: Sequence[str] | None = None,
+        conf_threshold: float = 0.25,
+        iou_threshold: float = 0.45,
+        input_size_hw: tuple[int, int] = (640, 640),
+        threads: int = 1,
+        providers: Sequence[str] = ("CPUExecutionProvider",),
+        frame_id: str = "monitor/camera",
+    ) -> None:
         import onnxruntime as ort
 
         opts = ort.SessionOptions()
@@ -189,7 +214,9 @@ class YoloOnnxDetector:
         if len(dims) != 4:
             raise ValueError(f"{model_path}: input {inp.name!r} has shape {dims}, expected (B, 3, H, W)")
         h, w = dims[2], dims[3]
-        self.input_size_hw = (int(h), int(w)) if isinstance(h, int) and isinstance(w, int) else tuple(input_size_hw)
+        self.input_size_hw = (
+            (int(h), int(w)) if isinstance(h, int) and isinstance(w, int) else tuple(input_size_hw)
+        )
         meta = self.session.get_modelmeta().custom_metadata_map
         self.class_names = list(class_names) if class_names else class_names_from_metadata(meta)
         out_shape = self.session.get_outputs()[0].shape
@@ -218,12 +245,19 @@ class YoloOnnxDetector:
         output = self.session.run(None, {self._input_name: blob})[0]
         return self.postprocess(output, lb, image_bgr.shape[1], image_bgr.shape[0])
 
-    def postprocess(self, output: np.ndarray, lb: Letterbox, width_px: int, height_px: int) -> list[BoxDetection]:
+    def postprocess(
+        self, output: np.ndarray, lb: Letterbox, width_px: int, height_px: int
+    ) -> list[BoxDetection]:
         """Decode a raw output (layout from its shape) into image-pixel detections."""
-        layout = self.layout or detect_layout(output.shape, len(self.class_names) if self.class_names else None)
+        layout = self.layout or detect_layout(
+            output.shape, len(self.class_names) if self.class_names else None
+        )
         boxes, scores, cls = decode(output, layout, self.conf_threshold, self.iou_threshold)
         boxes = lb.to_image(boxes, width_px, height_px)
-        return [BoxDetection(tuple(float(v) for v in b), float(s), int(c), self.label(int(c))) for b, s, c in zip(boxes, scores, cls)]
+        return [
+            BoxDetection(tuple(float(v) for v in b), float(s), int(c), self.label(int(c)))
+            for b, s, c in zip(boxes, scores, cls)
+        ]
 
     def detect(self, frame: RGBDFrame, label: str | None = None) -> list[Detection]:
         """Detections with centres from the median depth of the box's central region.
@@ -238,10 +272,24 @@ class YoloOnnxDetector:
             x1, y1, x2, y2 = d.box_xyxy_px
             cx, cy = 0.5 * (x1 + x2), 0.5 * (y1 + y2)
             hw, hh = max(1, int((x2 - x1) / 6)), max(1, int((y2 - y1) / 6))
-            patch = frame.depth_m[max(0, int(cy) - hh):int(cy) + hh + 1, max(0, int(cx) - hw):int(cx) + hw + 1]
+            patch = frame.depth_m[
+                max(0, int(cy) - hh) : int(cy) + hh + 1, max(0, int(cx) - hw) : int(cx) + hw + 1
+            ]
             valid = patch[patch > 0]
             z = float(np.median(valid)) if valid.size else math.nan
-            centre = Vector3(frame_id=self.frame_id, x_m=(cx - intr.cx_px) / intr.fx_px * z, y_m=(cy - intr.cy_px) / intr.fy_px * z, z_m=z)
-            out.append(Detection(label=d.label, score=min(1.0, max(0.0, d.score)), box=BoundingBox2D(x1_px=x1, y1_px=y1, x2_px=x2, y2_px=y2),
-                                 centre=centre, stamp_s=frame.stamp_s))
+            centre = Vector3(
+                frame_id=self.frame_id,
+                x_m=(cx - intr.cx_px) / intr.fx_px * z,
+                y_m=(cy - intr.cy_px) / intr.fy_px * z,
+                z_m=z,
+            )
+            out.append(
+                Detection(
+                    label=d.label,
+                    score=min(1.0, max(0.0, d.score)),
+                    box=BoundingBox2D(x1_px=x1, y1_px=y1, x2_px=x2, y2_px=y2),
+                    centre=centre,
+                    stamp_s=frame.stamp_s,
+                )
+            )
         return out

@@ -1,0 +1,80 @@
+"""Viewpoints on a circle around the object, and what one view's samples say (Algorithm 1).
+
+Angles: ``alpha`` is the view angle of Algorithm 1, measured from the bearing at which the
+monitor first saw the target (alpha = 0 is where it started), counter-clockwise seen from
+above. The bearing of a viewpoint is the direction from the object centre to the camera in
+the global frame. Degrees appear only in ports and reports; code works in radians.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drivers.messages import CuboidEstimate, Pose, ShapeSampleBatch, Vector3, wrap_angle
+
+
+def bearing_rad(centre: Vector3, pose: Pose) -> float:
+    """Bearing of ``pose`` seen from ``centre`` in the global frame, radians."""
+    return math.atan2(pose.y_m - centre.y_m, pose.x_m - centre.x_m)
+
+
+def viewpoint_pose(
+    centre: Vector3, bearing: float, *, radius_m: float, camera_forward_m: float = 0.0
+) -> Pose:
+    """Base pose that puts the camera ``radius_m`` from ``centre`` at ``bearing``, facing it.
+
+    Args:
+        centre: object centre, global frame.
+        bearing: direction from the object to the camera, radians.
+        radius_m: camera-to-object horizontal distance, metres (paper: 1.0).
+        camera_forward_m: how far the camera sits ahead of the base origin, metres.
+    """
+    r = radius_m + camera_forward_m
+    return Pose(
+        frame_id=centre.frame_id,
+        x_m=centre.x_m + r * math.cos(bearing),
+        y_m=centre.y_m + r * math.sin(bearing),
+        yaw_rad=wrap_angle(bearing + math.pi),
+    )
+
+
+def summarise_samples(batch: ShapeSampleBatch, samples_m: np.ndarray, yaws_rad: np.ndarray) -> CuboidEstimate:
+    """Mean cuboid of canonical samples from ``batch``, in the batch's frame.
+
+    Args:
+        batch: where the samples came from (label, frame, centres, stamps).
+        samples_m: the first n samples of the batch in canonical order (L1 >= L2), metres.
+        yaws_rad: their canonical yaws (heading of L1), radians.
+
+    Yaw is averaged as an axial quantity (period pi): a cuboid's edge direction has no sign.
+    """
+    n = len(samples_m)
+    mean_yaw = 0.5 * math.atan2(float(np.mean(np.sin(2 * yaws_rad))), float(np.mean(np.cos(2 * yaws_rad))))
+    cx, cy, cz = np.mean(np.asarray(batch.centres_m[:n], dtype=float), axis=0)
+    length, width, height = (float(v) for v in np.mean(samples_m, axis=0))
+    return CuboidEstimate(
+        label=batch.label,
+        centre=Vector3(frame_id=batch.frame_id, x_m=float(cx), y_m=float(cy), z_m=float(cz)),
+        yaw_rad=mean_yaw,
+        length_m=max(length, width),
+        width_m=min(length, width),
+        height_m=height,
+        stamp_s=float(batch.stamps_s[n - 1]) if batch.stamps_s else 0.0,
+    )
+
+
+def merge_batches(first: ShapeSampleBatch | None, more: ShapeSampleBatch) -> ShapeSampleBatch:
+    """Append ``more`` to ``first`` (same view); the observer pose is the latest."""
+    if first is None:
+        return more
+    return first.model_copy(
+        update={
+            "samples_m": first.samples_m + more.samples_m,
+            "yaws_rad": first.yaws_rad + more.yaws_rad,
+            "centres_m": first.centres_m + more.centres_m,
+            "stamps_s": first.stamps_s + more.stamps_s,
+            "observer_pose": more.observer_pose,
+        }
+    )

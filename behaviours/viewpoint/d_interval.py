@@ -1,0 +1,236 @@
+"""Exact confidence interval and bias correction for the D-optimality of shape samples.
+
+D = 1 / det(S), where S is the sample covariance of repeated shape estimates
+X = (L1, L2, L3). With samples in metres and ``unit_scale=100`` the samples are
+converted to centimetres first, so D is in cm^-6 (a threshold of 1e6 is the
+paper's threshold).
+
+The pivot (Bartlett): for n i.i.d. Gaussian samples of k parameters,
+
+    T = log det S - log det Sigma = sum_{i=1..k} log chi2(n - i) - k log(n - 1),
+
+with independent chi-squares. T does not depend on Sigma, so its quantiles give
+an exact interval for log D = -log det Sigma at any n and any Sigma.
+
+Quantiles of T. scipy has no distribution for a product of chi-squares, but each
+term is a shifted ``scipy.stats.loggamma``: log chi2(nu) = log 2 + log Gamma(nu/2).
+We convolve the k exact log-gamma densities numerically on a fine grid (FFT) and
+invert the CDF by interpolation. This is exact up to grid error (checked in the tests
+against the closed forms for k = 1 and k = 2 and by Monte Carlo for k = 3), works for
+small n where the normal approximation is skewed, and costs about a millisecond;
+results are cached per (n, k, probs).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal, special, stats
+
+_GRID_POINTS = 1 << 14
+_TAIL = 1e-12  # each term's density is evaluated between its 1e-12 and 1 - 1e-12 quantiles
+
+
+@dataclass(frozen=True)
+class DInterval:
+    """Point estimate, bias-corrected estimate and confidence interval for D.
+
+    All D values are in (unit)^-2k of the scaled samples: cm^-6 for k = 3 and
+    ``unit_scale=100`` applied to samples in metres.
+
+    Attributes:
+        d_point: 1 / det(S), the paper's point estimate.
+        d_bias_corrected: exp(E-unbiased estimate of log D); removes the upward bias of
+            d_point (about 2x at n = 10, k = 3).
+        ci_low: Lower confidence bound for D at ``level`` (equal tails).
+        ci_high: Upper confidence bound for D at ``level``.
+        log10_d: log10 of d_point.
+        n: Number of samples used for S (for MCD: the size of the reweighted support).
+        n_eff: Sample size used in the pivot (n unless an effective sample size was given).
+        level: Two-sided confidence level of [ci_low, ci_high].
+    """
+
+    d_point: float
+    d_bias_corrected: float
+    ci_low: float
+    ci_high: float
+    log10_d: float
+    n: int
+    n_eff: float
+    level: float
+
+
+def _check_df(n: float, k: int) -> None:
+    if k < 1 or n - k < 1e-9:
+        raise ValueError(f"need n > k to estimate a {k}x{k} covariance (got n={n})")
+
+
+def log_det_pivot_mean(n: float, k: int) -> float:
+    """E[log det S - log det Sigma] for n Gaussian samples of k parameters (closed form).
+
+    E[log chi2(nu)] = digamma(nu / 2) + log 2, so the mean is
+    sum_i (digamma((n - i) / 2) + log 2) - k log(n - 1). It is negative: det S is
+    biased low and 1/det S high.
+
+    Args:
+        n: Sample size (may be a non-integer effective sample size), n > k.
+        k: Number of parameters.
+
+    Returns:
+        The mean of the pivot T (natural-log units).
+    """
+    _check_df(n, k)
+    nu = n - np.arange(1, k + 1)
+    return float(np.sum(special.digamma(nu / 2.0) + np.log(2.0)) - k * np.log(n - 1.0))
+
+
+def log_det_pivot_var(n: float, k: int) -> float:
+    """Var[log det S - log det Sigma] = sum_i trigamma((n - i) / 2) (closed form)."""
+    _check_df(n, k)
+    nu = n - np.arange(1, k + 1)
+    return float(np.sum(special.polygamma(1, nu / 2.0)))
+
+
+@functools.lru_cache(maxsize=4096)
+def _pivot_cdf_grid(n: float, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Grid and CDF of T by numerical convolution of exact log-gamma densities."""
+    shapes = (n - np.arange(1, k + 1)) / 2.0
+    lows = np.array([stats.loggamma.ppf(_TAIL, c) for c in shapes])
+    highs = np.array([stats.loggamma.isf(_TAIL, c) for c in shapes])
+    step = float(np.sum(highs - lows)) / _GRID_POINTS
+    density = np.array([1.0])
+    for c, lo, hi in zip(shapes, lows, highs):
+        x = lo + step * np.arange(int(np.ceil((hi - lo) / step)) + 1)
+        term = stats.loggamma.pdf(x, c) * step  # probability mass per grid cell
+        density = signal.fftconvolve(density, term) if density.size > 1 else term
+    density = np.clip(density, 0.0, None)
+    cdf = np.cumsum(density)
+    cdf /= cdf[-1]  # absorbs the (tiny) discretisation and tail-truncation error
+    # Cell masses sit at grid points; shift by half a cell so the CDF is piecewise linear
+    # between cell edges, then add the constant shift of the pivot.
+    grid = float(np.sum(lows)) + step * (np.arange(cdf.size) + 0.5)
+    grid += k * np.log(2.0) - k * np.log(n - 1.0)
+    return grid, cdf
+
+
+@functools.lru_cache(maxsize=4096)
+def _quantiles_cached(n: float, k: int, probs: tuple[float, ...]) -> tuple[float, ...]:
+    grid, cdf = _pivot_cdf_grid(n, k)
+    return tuple(float(v) for v in np.interp(probs, cdf, grid))
+
+
+def log_det_pivot_quantiles(n: float, k: int, probs) -> np.ndarray:
+    """Quantiles of T = log det S - log det Sigma for n Gaussian samples of k parameters.
+
+    Exact up to grid error (|error| < 1e-4 in T for n >= 4, k <= 3): the k independent
+    log-chi-square densities are convolved numerically (see the module docstring).
+
+    Args:
+        n: Sample size, n > k. A non-integer effective sample size is allowed
+            (chi-squares with fractional degrees of freedom).
+        k: Number of parameters (3 for (L1, L2, L3)).
+        probs: Probabilities in (0, 1), scalar or sequence.
+
+    Returns:
+        Quantiles of T (natural-log units), same shape as ``probs``.
+    """
+    _check_df(n, k)
+    p = np.asarray(probs, dtype=float)
+    if np.any((p <= 0.0) | (p >= 1.0)):
+        raise ValueError("probabilities must lie in (0, 1)")
+    # Round n so that repeated calls with a float effective sample size hit the cache.
+    key = tuple(float(v) for v in p.ravel())
+    q = _quantiles_cached(round(float(n), 2), int(k), key)
+    return np.asarray(q).reshape(p.shape)
+
+
+def sample_log_det(
+    samples: np.ndarray, unit_scale: float = 100.0, covariance: str = "sample"
+) -> tuple[float, int]:
+    """log det of the covariance of scaled samples and the sample count it stands for.
+
+    Args:
+        samples: (n, k) array, metres (or any unit that ``unit_scale`` converts).
+        unit_scale: Factor applied to the samples before the covariance (100: m -> cm).
+        covariance: "sample" (unbiased sample covariance) or "mcd" (Minimum Covariance
+            Determinant, see :func:`behaviours.viewpoint.shape_samples.robust_covariance`).
+
+    Returns:
+        (log det S in (unit)^2k, natural log; n used). For MCD, n is the size of the
+        reweighted support, the samples that the final estimate is computed from.
+
+    Raises:
+        DegenerateSamples: the covariance is singular.
+    """
+    from behaviours.viewpoint.shape_samples import DegenerateSamples, covariance_matrix
+
+    cov, n = covariance_matrix(np.asarray(samples, dtype=float) * unit_scale, covariance)
+    sign, logdet = np.linalg.slogdet(np.atleast_2d(cov))
+    if sign <= 0:
+        raise DegenerateSamples("sample covariance is singular: the samples do not vary in some direction")
+    return float(logdet), int(n)
+
+
+def interval_from_log_det(
+    log_det_s: float, n: int, k: int, level: float = 0.95, n_eff: float | None = None
+) -> DInterval:
+    """D interval from a precomputed log det S (natural log, (unit)^2k).
+
+    log D lies in [-log det S + q_(1-level)/2, -log det S + q_(1+level)/2] with q the
+    pivot quantiles, since log D = -log det S + T.
+
+    Args:
+        log_det_s: Natural log of det S.
+        n: Number of samples behind S.
+        k: Number of parameters.
+        level: Two-sided confidence level in (0, 1).
+        n_eff: Effective sample size for the pivot (defaults to n).
+
+    Returns:
+        A :class:`DInterval`.
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError("level must lie in (0, 1)")
+    m = float(n if n_eff is None else min(n_eff, n))
+    lo_q, hi_q = log_det_pivot_quantiles(m, k, ((1.0 - level) / 2.0, (1.0 + level) / 2.0))
+    log_d = -log_det_s
+    return DInterval(
+        d_point=float(np.exp(log_d)),
+        d_bias_corrected=float(np.exp(log_d + log_det_pivot_mean(m, k))),
+        ci_low=float(np.exp(log_d + lo_q)),
+        ci_high=float(np.exp(log_d + hi_q)),
+        log10_d=float(log_d / np.log(10.0)),
+        n=int(n),
+        n_eff=m,
+        level=float(level),
+    )
+
+
+def d_optimality_interval(
+    samples: np.ndarray,
+    level: float = 0.95,
+    unit_scale: float = 100.0,
+    n_eff: float | None = None,
+    covariance: str = "sample",
+) -> DInterval:
+    """Point estimate, bias-corrected estimate and exact CI for D = 1 / det(S).
+
+    Args:
+        samples: (n, k) shape samples, metres (rows (L1, L2, L3) for k = 3), already in
+            canonical order (see :func:`behaviours.viewpoint.shape_samples.canonicalise`).
+        level: Two-sided confidence level.
+        unit_scale: Factor applied before the covariance; 100 converts metres to
+            centimetres so that D is in cm^-6.
+        n_eff: Effective sample size for correlated frames (see
+            :func:`behaviours.viewpoint.shape_samples.effective_sample_size`); None means i.i.d.
+        covariance: "sample" or "mcd" (robust). The MCD interval uses the Gaussian pivot
+            with n = number of samples kept after MCD outlier rejection: an approximation,
+            checked by simulation (about 95 % coverage for n >= 50; 86-93 % below).
+
+    Returns:
+        A :class:`DInterval` with D values in cm^-6 (for k = 3, unit_scale = 100).
+    """
+    log_det_s, n = sample_log_det(samples, unit_scale, covariance)
+    return interval_from_log_det(log_det_s, n, np.asarray(samples).shape[1], level, n_eff)

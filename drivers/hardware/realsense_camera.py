@@ -1,0 +1,162 @@
+"""RealSense RGB-D capture on pyrealsense2: depth aligned to colour, intrinsics from the device.
+
+The capture class takes an optional ``device``: tests, the benchmark and the simulation pass
+an ``rs.software_device`` (see :mod:`drivers.hardware.software_camera`) so the real pipeline, syncer and
+``rs.align`` run on synthetic frames. Without it the first connected camera (or the one with
+``serial``) is used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pyrealsense2 as rs
+
+from drivers.camera_types import CameraIntrinsics, RGBDFrame
+
+#: Post-processing filters by site-file name, applied to depth in this order before alignment
+#: (Intel's recommended order; spatial/temporal run in the disparity domain).
+FILTER_ORDER = ("decimation", "threshold", "spatial", "temporal", "hole_filling")
+
+
+def intrinsics_from_rs(intr: rs.intrinsics) -> CameraIntrinsics:
+    """From a pyrealsense2 ``intrinsics`` (distortion is ignored: the D4xx colour stream
+    reports Brown-Conrady with zero or near-zero coefficients)."""
+    return CameraIntrinsics(
+        float(intr.fx), float(intr.fy), float(intr.ppx), float(intr.ppy), int(intr.width), int(intr.height)
+    )
+
+
+def intrinsics_to_rs(intrinsics: CameraIntrinsics) -> rs.intrinsics:
+    """As a pyrealsense2 ``intrinsics`` without distortion."""
+    intr = rs.intrinsics()
+    intr.width, intr.height = int(intrinsics.width_px), int(intrinsics.height_px)
+    intr.fx, intr.fy, intr.ppx, intr.ppy = (
+        intrinsics.fx_px,
+        intrinsics.fy_px,
+        intrinsics.cx_px,
+        intrinsics.cy_px,
+    )
+    intr.model = rs.distortion.none
+    intr.coeffs = [0.0] * 5
+    return intr
+
+
+class RealSenseCapture:
+    """Depth + colour capture with depth aligned to colour.
+
+    Args:
+        width_px: Stream width, pixels (same for depth and colour).
+        height_px: Stream height, pixels.
+        fps: Stream rate, frames per second.
+        filters: Names from :data:`FILTER_ORDER` to apply to depth before alignment.
+        device: An already-built device (e.g. ``rs.software_device``); it is assigned to the
+            pipeline with ``pipeline.set_device`` instead of enumerating USB devices.
+        serial: Serial number of the camera to open when ``device`` is None.
+        timeout_s: How long :meth:`read` waits for a frameset, seconds.
+    """
+
+    def __init__(
+        self,
+        width_px: int = 848,
+        height_px: int = 480,
+        fps: int = 30,
+        filters: Sequence[str] = (),
+        device: rs.device | None = None,
+        serial: str | None = None,
+        timeout_s: float = 1.0,
+    ) -> None:
+        unknown = [f for f in filters if f not in FILTER_ORDER]
+        if unknown:
+            raise ValueError(f"camera filters: unknown {unknown}, expected names from {FILTER_ORDER}")
+        self._size = (int(width_px), int(height_px))
+        self._fps = int(fps)
+        self._filter_names = [f for f in FILTER_ORDER if f in filters]
+        self._device = device
+        self._serial = serial
+        self._timeout_ms = int(timeout_s * 1000)
+        self._pipe: rs.pipeline | None = None
+        self._align = rs.align(rs.stream.color)
+        self._filters: list = []
+        self.depth_scale_m: float = 0.0
+        self.intrinsics: CameraIntrinsics | None = None
+
+    def start(self) -> RealSenseCapture:
+        """Start streaming; reads intrinsics and depth scale from the device."""
+        w, h = self._size
+        cfg = rs.config()
+        cfg.enable_stream(rs.stream.depth, w, h, rs.format.z16, self._fps)
+        cfg.enable_stream(rs.stream.color, w, h, rs.format.bgr8, self._fps)
+        pipe = rs.pipeline()
+        if self._device is not None:
+            # ctx-based routes (software_device.add_to) do not reach the pipeline in 2.59;
+            # set_device does.
+            pipe.set_device(self._device)
+        elif self._serial:
+            cfg.enable_device(self._serial)
+        profile = pipe.start(cfg)
+        self._pipe = pipe
+        self.depth_scale_m = float(profile.get_device().first_depth_sensor().get_depth_scale())
+        colour_profile = profile.get_stream(rs.stream.color).as_video_stream_profile()
+        self.intrinsics = intrinsics_from_rs(colour_profile.get_intrinsics())
+        self._filters = self._build_filters()
+        return self
+
+    def _build_filters(self) -> list:
+        makers = {
+            "decimation": rs.decimation_filter,
+            "threshold": rs.threshold_filter,
+            "spatial": rs.spatial_filter,
+            "temporal": rs.temporal_filter,
+            "hole_filling": rs.hole_filling_filter,
+        }
+        names = self._filter_names
+        in_disparity = [n for n in names if n in ("spatial", "temporal")]
+        out = []
+        for name in names:
+            if in_disparity and name == in_disparity[0]:
+                out.append(rs.disparity_transform(True))  # edge-preserving filters work on disparity
+            out.append(makers[name]())
+            if in_disparity and name == in_disparity[-1]:
+                out.append(rs.disparity_transform(False))
+        return out
+
+    def read(self) -> RGBDFrame:
+        """Wait for the next frameset, align depth to colour and convert to SI units.
+
+        Raises:
+            RuntimeError: not started, or no frameset within ``timeout_s``.
+        """
+        if self._pipe is None:
+            raise RuntimeError("RealSenseCapture.read: call start() first")
+        ok, frames = self._pipe.try_wait_for_frames(self._timeout_ms)
+        if not ok:
+            raise RuntimeError(f"RealSenseCapture.read: no frameset within {self._timeout_ms} ms")
+        for block in self._filters:
+            # librealsense blocks given a frameset filter its depth and return a frameset.
+            frames = block.process(frames).as_frameset()
+        aligned = self._align.process(frames)
+        aligned_depth = aligned.get_depth_frame()
+        colour = aligned.get_color_frame()
+        depth_m = np.asanyarray(aligned_depth.get_data()).astype(np.float32) * np.float32(self.depth_scale_m)
+        colour_img = np.array(colour.get_data(), dtype=np.uint8, copy=True)
+        return RGBDFrame(
+            colour=colour_img,
+            depth_m=depth_m,
+            intrinsics=self.intrinsics,
+            stamp_s=colour.get_timestamp() / 1000.0,
+            frame_number=int(colour.get_frame_number()),
+        )
+
+    def stop(self) -> None:
+        """Stop streaming (idempotent)."""
+        if self._pipe is not None:
+            self._pipe.stop()
+            self._pipe = None
+
+    def __enter__(self) -> RealSenseCapture:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()

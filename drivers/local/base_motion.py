@@ -1,0 +1,198 @@
+"""A mobile base for the local drivers: :class:`drivers.local.monitor.BaseMotion` over a :class:`BaseLink`.
+
+Localisation is odometry only: the global pose is the given start pose composed with the
+odometry accumulated since this object was built. Motion is a go-to-pose controller for a
+holonomic (mecanum) base: proportional on the position and heading errors expressed in the
+body frame, saturated at the speed limits, one twist per odometry report. Pacing the loop
+by odometry keeps the controller's gain per step the same whatever the report rate (and
+whatever a simulated base's time scale), and at the 20 Hz the base reports it sends twists
+well inside the base's 1 s watchdog.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+
+from drivers import frames
+from drivers.hardware.base_link import BaseLink, BaseLinkError, Odometry
+from drivers.local.thread_handle import CommandFailed, ThreadHandle
+from drivers.messages import Pose, wrap_angle
+
+
+class LinkBaseMotion:
+    """Odometry pose and go-to-pose motion of a base behind a connected :class:`BaseLink`.
+
+    Args:
+        link: A connected base link. This object owns its reads; nobody else may read it.
+        start_pose: The base's global pose (frame 'map', planar) at construction, i.e. at the
+            first odometry report read here.
+        max_speed_mps: Largest commanded linear speed (vector norm of vx, vy), m/s.
+        max_yaw_rate_radps: Largest commanded yaw rate, rad/s.
+        position_tolerance_m: Arrived when the position error is within this, metres.
+        heading_tolerance_rad: ... and the heading error within this, radians.
+        position_gain_per_s: Proportional gain, (m/s) per metre of error.
+        heading_gain_per_s: Proportional gain, (rad/s) per radian of error.
+        odometry_timeout_s: Longest wait for one odometry report, seconds.
+        fresh_odometry_s: :meth:`pose` reuses a report younger than this instead of reading, seconds.
+        timeout_margin_s: Fixed part of a move's timeout, seconds.
+        timeout_factor: A move may take this many times its duration at full speed (plus the
+            margin) before it fails.
+    """
+
+    def __init__(
+        self,
+        *,
+        link: BaseLink,
+        start_pose: Pose,
+        max_speed_mps: float = 0.3,
+        max_yaw_rate_radps: float = 0.8,
+        position_tolerance_m: float = 0.01,
+        heading_tolerance_rad: float = math.radians(1.0),
+        position_gain_per_s: float = 1.5,
+        heading_gain_per_s: float = 1.5,
+        odometry_timeout_s: float = 0.5,
+        fresh_odometry_s: float = 0.2,
+        timeout_margin_s: float = 3.0,
+        timeout_factor: float = 2.0,
+    ) -> None:
+        for label, value in (
+            ("max_speed_mps", max_speed_mps),
+            ("max_yaw_rate_radps", max_yaw_rate_radps),
+            ("position_tolerance_m", position_tolerance_m),
+            ("heading_tolerance_rad", heading_tolerance_rad),
+            ("position_gain_per_s", position_gain_per_s),
+            ("heading_gain_per_s", heading_gain_per_s),
+        ):
+            if value <= 0.0:
+                raise ValueError(f"{label} must be > 0, got {value}")
+        self.link = link
+        self.frame_id = start_pose.frame_id
+        self.max_speed_mps = max_speed_mps
+        self.max_yaw_rate_radps = max_yaw_rate_radps
+        self.position_tolerance_m = position_tolerance_m
+        self.heading_tolerance_rad = heading_tolerance_rad
+        self.position_gain_per_s = position_gain_per_s
+        self.heading_gain_per_s = heading_gain_per_s
+        self.odometry_timeout_s = odometry_timeout_s
+        self.fresh_odometry_s = fresh_odometry_s
+        self.timeout_margin_s = timeout_margin_s
+        self.timeout_factor = timeout_factor
+        # Reads and writes are locked separately so stop() never waits behind a blocking read.
+        self._read_lock = threading.Lock()
+        self._write_lock = threading.Lock()
+        self._latest: Odometry | None = None
+        self._running: ThreadHandle | None = None
+        first = self._read()
+        # T_oG: the odometry frame in the global frame, fixed by the start pose.
+        self._T_oG = frames.matrix_from_pose(start_pose) @ frames.invert(_odom_matrix(first))
+
+    # ------------------------------------------------------------------ BaseMotion
+    def pose(self) -> Pose:
+        """Odometry-localised base pose in the global frame (metres, radians).
+
+        Raises:
+            BaseLinkError: no odometry within ``odometry_timeout_s`` or the link is lost.
+        """
+        odom = self._latest
+        if odom is None or time.monotonic() - odom.received_s > self.fresh_odometry_s:
+            odom = self._read()
+        return frames.pose_from_matrix(self._T_oG @ _odom_matrix(odom), self.frame_id)
+
+    def move_to(self, target: Pose) -> ThreadHandle:
+        """Drive to ``target`` (global frame, planar); the handle's value is the reached pose.
+
+        A move already running is cancelled first. Fails with the reason on a link error, a
+        target in another frame, or when not arrived within the timeout; the base is stopped
+        on completion, cancel and failure.
+        """
+        previous = self._running
+        if previous is not None and not previous.state().done:
+            previous.cancel()
+            previous.join(2.0)
+        self._running = ThreadHandle(
+            f"move base to ({target.x_m:.2f}, {target.y_m:.2f})", lambda h: self._drive(h, target)
+        )
+        return self._running
+
+    def stop(self) -> None:
+        """Cancel any move and stop the wheels now (never raises)."""
+        if self._running is not None:
+            self._running.cancel()
+        with self._write_lock:
+            self.link.stop()
+
+    # ------------------------------------------------------------------ control
+    def _drive(self, handle: ThreadHandle, target: Pose) -> Pose:
+        if target.frame_id != self.frame_id:
+            raise CommandFailed(f"base target is in frame '{target.frame_id}', expected '{self.frame_id}'")
+        goal = frames.invert(self._T_oG) @ frames.matrix_from_pose(target)  # target in the odometry frame
+        gx, gy = float(goal[0, 3]), float(goal[1, 3])
+        gyaw = math.atan2(goal[1, 0], goal[0, 0])
+        try:
+            odom = self._read()
+            distance = math.hypot(gx - odom.x_m, gy - odom.y_m)
+            turn = abs(wrap_angle(gyaw - odom.yaw_rad))
+            timeout_s = self.timeout_margin_s + self.timeout_factor * (
+                distance / self.max_speed_mps + turn / self.max_yaw_rate_radps
+            )
+            deadline = time.monotonic() + timeout_s
+            while not handle.cancelled:
+                ex_g, ey_g = gx - odom.x_m, gy - odom.y_m
+                e_yaw = wrap_angle(gyaw - odom.yaw_rad)
+                e_pos = math.hypot(ex_g, ey_g)
+                if e_pos <= self.position_tolerance_m and abs(e_yaw) <= self.heading_tolerance_rad:
+                    break
+                if time.monotonic() > deadline:
+                    raise CommandFailed(
+                        f"base did not reach the target within {timeout_s:.1f} s: {e_pos * 100:.1f} cm and "
+                        f"{math.degrees(abs(e_yaw)):.1f}° away (tolerances {self.position_tolerance_m * 100:.1f} cm, "
+                        f"{math.degrees(self.heading_tolerance_rad):.1f}°)"
+                    )
+                vx, vy, wz = self._twist(ex_g, ey_g, e_yaw, odom.yaw_rad)
+                with self._write_lock:
+                    if handle.cancelled:  # stop() may just have sent STOP: do not undo it
+                        break
+                    self.link.send_twist(vx_mps=vx, vy_mps=vy, wz_radps=wz)
+                handle.set_feedback(f"{e_pos * 100:.1f} cm, {math.degrees(abs(e_yaw)):.1f}° to go")
+                odom = self._read()
+            self._stop_wheels()
+            if handle.cancelled:  # the result is CANCELLED; the value is only the last pose seen
+                return frames.pose_from_matrix(self._T_oG @ _odom_matrix(odom), self.frame_id)
+            return frames.pose_from_matrix(self._T_oG @ _odom_matrix(self._read()), self.frame_id)
+        except BaseLinkError as exc:
+            self._stop_wheels()
+            raise CommandFailed(f"base link error while moving: {exc}") from exc
+        except CommandFailed:
+            self._stop_wheels()
+            raise
+
+    def _twist(self, ex_g: float, ey_g: float, e_yaw: float, yaw: float) -> tuple[float, float, float]:
+        """Saturated proportional body twist (m/s, m/s, rad/s) for a global-frame error."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        ex_b, ey_b = c * ex_g + s * ey_g, -s * ex_g + c * ey_g  # error in the body frame
+        v = self.position_gain_per_s * np.array([ex_b, ey_b])
+        speed = float(np.linalg.norm(v))
+        if speed > self.max_speed_mps:
+            v *= (
+                self.max_speed_mps / speed
+            )  # keep the direction: a mecanum base drives straight at the target
+        wz = max(-self.max_yaw_rate_radps, min(self.max_yaw_rate_radps, self.heading_gain_per_s * e_yaw))
+        return float(v[0]), float(v[1]), wz
+
+    def _read(self) -> Odometry:
+        with self._read_lock:
+            odom = self.link.read_odometry(timeout_s=self.odometry_timeout_s)
+        self._latest = odom
+        return odom
+
+    def _stop_wheels(self) -> None:
+        with self._write_lock:
+            self.link.stop()
+
+
+def _odom_matrix(odom: Odometry) -> np.ndarray:
+    return frames.matrix_from_pose(frames.planar_pose("odom", odom.x_m, odom.y_m, odom.yaw_rad))

@@ -1,0 +1,298 @@
+"""A robot agent: serves one local driver (hardware or simulated) on Zenoh.
+
+State is published at a rate, commands arrive as goals (id, feedback, result, cancel), a
+liveliness token announces the robot, and each goal runs in its own worker thread so a slow
+command never blocks the session. Malformed or unknown requests get an error reply that
+names the problem; the agent keeps serving.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import OrderedDict
+from typing import Any
+
+import zenoh
+
+from drivers.interfaces import CommandHandle
+from drivers.messages import CommandResult, CommandState
+from drivers.zenoh.wire import (
+    COMMANDS,
+    ErrorReply,
+    GoalAccepted,
+    GoalFeedback,
+    GoalRequest,
+    Keys,
+    RobotInfo,
+    RobotState,
+    WireError,
+    dump,
+    encode_result,
+    json_encoding,
+    last_chunks,
+    parse,
+    parse_args,
+)
+
+log = logging.getLogger(__name__)
+POLL_PERIOD_S = 0.02  # how often a worker polls its local handle
+KEPT_RESULTS = 64  # finished goals whose results late readers can still query
+
+
+class _Serialised:
+    """Calls into a driver (and the handles it returns) one at a time.
+
+    Queryable callbacks, goal workers and the state publisher run on different threads;
+    local drivers are written for one caller, so the agent serialises access. Driver calls
+    are non-blocking by contract, so the lock is held only briefly.
+    """
+
+    def __init__(self, target: Any, lock: threading.RLock) -> None:
+        self._target, self._lock = target, lock
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self._target, name)
+        if not callable(attr):
+            return attr
+
+        def call(*args: Any, **kwargs: Any) -> Any:
+            with self._lock:
+                out = attr(*args, **kwargs)
+            return _Serialised(out, self._lock) if hasattr(out, "state") and hasattr(out, "cancel") else out
+
+        return call
+
+
+class RobotAgent:
+    """Serve ``driver`` as robot ``name`` with ``role`` on an open Zenoh session.
+
+    Args:
+        session: an open session (the caller owns and closes it).
+        prefix: key prefix, e.g. 'spotter'.
+        name: robot name as in the site file.
+        role: 'monitor' or 'manipulator'.
+        driver: the local driver (implements the role's protocol).
+        state_rate_hz: state publication rate, Hz.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        *,
+        prefix: str,
+        name: str,
+        role: str,
+        driver: Any,
+        state_rate_hz: float = 10.0,
+    ) -> None:
+        self.session, self.name, self.role = session, name, role
+        self.driver = _Serialised(driver, threading.RLock())
+        self.keys = Keys(prefix, name)
+        self.state_period_s = 1.0 / state_rate_hz
+        self.commands = [c for c, (_, _, roles) in COMMANDS.items() if role in roles]
+        self._lock = threading.Lock()
+        self._goals: dict[str, CommandHandle] = {}
+        self._results: OrderedDict[str, tuple[bytes, str]] = OrderedDict()
+        self._stop = threading.Event()
+        self._entities: list[Any] = []
+        self._threads: list[threading.Thread] = []
+
+    def start(self) -> None:
+        """Declare queryables, the liveliness token, and start the state publisher."""
+        s = self.session
+        self._entities = [
+            s.declare_queryable(self.keys.cmd_any, self._on_command),
+            s.declare_queryable(self.keys.goal_any, self._on_goal_query),
+            s.declare_queryable(self.keys.info, self._on_info),
+        ]
+        self._state_pub = s.declare_publisher(self.keys.state, encoding=json_encoding("RobotState"))
+        self._token = s.liveliness().declare_token(self.keys.alive)
+        t = threading.Thread(target=self._publish_state, name=f"{self.name}-state", daemon=True)
+        t.start()
+        self._threads.append(t)
+        log.info("agent %s (%s) serving %s", self.name, self.role, self.keys.root)
+
+    def close(self) -> None:
+        """Cancel running goals, stop the robot, undeclare everything."""
+        self._stop.set()
+        with self._lock:
+            for h in self._goals.values():
+                h.cancel()
+        try:
+            self.driver.stop()
+        finally:
+            for t in self._threads:
+                t.join(timeout=2.0)
+            for e in [*self._entities, self._state_pub, self._token]:
+                e.undeclare()
+
+    # -- queryables ---------------------------------------------------------------------------
+    def _on_info(self, query: zenoh.Query) -> None:
+        with query:
+            cam = self.driver.camera_to_base() if self.role == "monitor" else None
+            info = RobotInfo(robot=self.name, role=self.role, camera_to_base=cam, commands=self.commands)
+            query.reply(self.keys.info, dump(info), encoding=json_encoding("RobotInfo"))
+
+    def _on_command(self, query: zenoh.Query) -> None:
+        with query:
+            (command,) = last_chunks(query.key_expr, 1)
+            try:
+                request = parse(
+                    GoalRequest, query.payload.to_bytes() if query.payload else b"", f"cmd/{command}"
+                )
+                if command not in self.commands:
+                    raise WireError(
+                        f"unknown command '{command}' for {self.role} '{self.name}' (commands: {', '.join(self.commands)})"
+                    )
+                args = parse_args(command, request.args)
+                with self._lock:
+                    if request.goal_id in self._goals or request.goal_id in self._results:
+                        raise WireError(f"goal_id '{request.goal_id}' already used")
+                self._dispatch(command, request.goal_id, args)
+            except WireError as exc:
+                log.warning("%s: refused request on cmd/%s: %s", self.name, command, exc)
+                query.reply_err(dump(ErrorReply(error=str(exc))), encoding=json_encoding("ErrorReply"))
+                return
+            except Exception as exc:  # a driver refusing at once: report, keep serving
+                log.exception("command %s failed to start", command)
+                query.reply_err(
+                    dump(ErrorReply(error=f"{command}: {type(exc).__name__}: {exc}")),
+                    encoding=json_encoding("ErrorReply"),
+                )
+                return
+            query.reply(
+                query.key_expr,
+                dump(GoalAccepted(goal_id=request.goal_id)),
+                encoding=json_encoding("GoalAccepted"),
+            )
+
+    def _on_goal_query(self, query: zenoh.Query) -> None:
+        with query:
+            goal_id, part = last_chunks(query.key_expr, 2)
+            if part == "cancel":
+                with self._lock:
+                    handle = self._goals.get(goal_id)
+                if handle is None and goal_id not in self._results:
+                    query.reply_err(
+                        dump(ErrorReply(error=f"unknown goal '{goal_id}'")),
+                        encoding=json_encoding("ErrorReply"),
+                    )
+                    return
+                if handle is not None:
+                    handle.cancel()
+                query.reply(
+                    query.key_expr,
+                    dump(GoalAccepted(goal_id=goal_id)),
+                    encoding=json_encoding("GoalAccepted"),
+                )
+            elif part == "result":
+                with self._lock:
+                    kept = self._results.get(goal_id)
+                    running = goal_id in self._goals
+                if kept is not None:
+                    query.reply(query.key_expr, kept[0], encoding=kept[1])
+                elif running:
+                    payload, enc = encode_result(goal_id, CommandResult(state=CommandState.RUNNING))
+                    query.reply(query.key_expr, payload, encoding=enc)
+                else:
+                    query.reply_err(
+                        dump(ErrorReply(error=f"unknown goal '{goal_id}'")),
+                        encoding=json_encoding("ErrorReply"),
+                    )
+            else:
+                query.reply_err(
+                    dump(ErrorReply(error=f"goal/<id>/{part}: expected 'cancel' or 'result'")),
+                    encoding=json_encoding("ErrorReply"),
+                )
+
+    # -- goals --------------------------------------------------------------------------------
+    def _dispatch(self, command: str, goal_id: str, args: Any) -> None:
+        log.info("%s: goal %s %s accepted", self.name, goal_id, command)
+        if command == "stop":
+            self.driver.stop()
+            self._finish(goal_id, CommandResult(state=CommandState.SUCCEEDED))
+            return
+        handle = self._start_local(command, args)
+        with self._lock:
+            self._goals[goal_id] = handle
+        t = threading.Thread(
+            target=self._work, args=(goal_id, handle), name=f"{self.name}-{command}-{goal_id}", daemon=True
+        )
+        t.start()
+
+    def _start_local(self, command: str, args: Any) -> CommandHandle:
+        d = self.driver
+        if command == "move_base":
+            return d.move_base(args.target)
+        if command == "detect":
+            return d.detect(args.label)
+        if command == "collect_shape_samples":
+            return d.collect_shape_samples(args.label, args.n)
+        if command == "observe_spot":
+            return d.observe_spot(args.spot, args.centre, args.radius_m)
+        if command == "grasp":
+            return d.grasp(args)
+        if command == "place":
+            return d.place(args)
+        raise WireError(f"unknown command '{command}'")
+
+    def _work(self, goal_id: str, handle: CommandHandle) -> None:
+        last = None
+        try:
+            while not self._stop.is_set():
+                state = handle.state()
+                if state.done:
+                    break
+                text = handle.feedback()
+                if text != last:
+                    last = text
+                    fb = GoalFeedback(goal_id=goal_id, text=text, stamp_s=time.time())
+                    self.session.put(
+                        self.keys.goal(goal_id, "feedback"), dump(fb), encoding=json_encoding("GoalFeedback")
+                    )
+                time.sleep(POLL_PERIOD_S)
+            result = (
+                handle.result()
+                if handle.state().done
+                else CommandResult(state=CommandState.CANCELLED, reason="agent shutting down")
+            )
+        except Exception as exc:  # a driver bug must not kill the agent
+            log.exception("goal %s crashed", goal_id)
+            result = CommandResult(
+                state=CommandState.FAILED, reason=f"driver error: {type(exc).__name__}: {exc}"
+            )
+        self._finish(goal_id, result)
+
+    def _finish(self, goal_id: str, result: CommandResult) -> None:
+        log.info(
+            "%s: goal %s %s%s",
+            self.name,
+            goal_id,
+            result.state.value,
+            f": {result.reason}" if result.reason else "",
+        )
+        payload, enc = encode_result(goal_id, result)
+        with self._lock:
+            self._goals.pop(goal_id, None)
+            self._results[goal_id] = (payload, enc)
+            while len(self._results) > KEPT_RESULTS:
+                self._results.popitem(last=False)
+        self.session.put(self.keys.goal(goal_id, "result"), payload, encoding=enc)
+
+    def _publish_state(self) -> None:
+        while not self._stop.wait(self.state_period_s):
+            try:
+                with self._lock:
+                    active = list(self._goals)
+                state = RobotState(
+                    robot=self.name,
+                    role=self.role,
+                    pose=self.driver.robot_pose(),
+                    active_goals=active,
+                    stamp_s=time.time(),
+                )
+                self._state_pub.put(dump(state))
+            except Exception:  # keep publishing; a transient driver error is logged
+                log.exception("state publication failed")

@@ -1,0 +1,260 @@
+"""Spotter's Zenoh key space and payloads (documented for third parties in docs/protocol.md).
+
+Keys, under a configurable prefix (default ``spotter``)::
+
+    <prefix>/<robot>/alive                   liveliness token of the robot's agent
+    <prefix>/<robot>/state                   RobotState, put at the agent's state rate
+    <prefix>/<robot>/info                    queryable: RobotInfo (role, calibration)
+    <prefix>/<robot>/cmd/<command>           queryable: GoalRequest -> GoalAccepted | error
+    <prefix>/<robot>/cmd/stop                queryable: stop everything now -> GoalAccepted
+    <prefix>/<robot>/goal/<id>/feedback      GoalFeedback, put while the goal runs
+    <prefix>/<robot>/goal/<id>/result        GoalResult, put once; also a queryable for late readers
+    <prefix>/<robot>/goal/<id>/cancel        queryable: cancel the goal -> GoalAccepted
+
+Payloads are JSON of the pydantic models here and in ``drivers.messages`` (encoding
+``application/json;spotter.<Model>``), except results carrying shape samples, which are a
+JSON header followed by a little-endian float64 array (encoding
+``application/octet-stream;spotter.GoalResult+samples``): see :func:`encode_result`.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+from drivers.messages import (
+    CommandResult,
+    CommandState,
+    Detection,
+    GraspCommand,
+    PlaceCommand,
+    Pose,
+    ShapeSampleBatch,
+    SpotObservation,
+    Vector3,
+)
+
+PROTOCOL_VERSION = 1
+JSON = "application/json"
+BINARY = "application/octet-stream"
+SAMPLES_SCHEMA = "spotter.GoalResult+samples"
+
+
+class WireError(ValueError):
+    """A payload that does not parse; the message names the field and what was expected."""
+
+
+class _Wire(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class MoveBaseArgs(_Wire):
+    target: Pose = Field(description="Target base pose, global frame.")
+
+
+class DetectArgs(_Wire):
+    label: str | None = None
+
+
+class CollectSamplesArgs(_Wire):
+    label: str
+    n: int = Field(ge=1, le=100_000)
+
+
+class ObserveSpotArgs(_Wire):
+    spot: str
+    centre: Vector3
+    radius_m: float = Field(ge=0.0)
+
+
+class NoArgs(_Wire):
+    pass
+
+
+# command -> (argument model, result value type, roles that serve it)
+COMMANDS: dict[str, tuple[type[BaseModel], Any, tuple[str, ...]]] = {
+    "move_base": (MoveBaseArgs, Pose, ("monitor", "manipulator")),
+    "detect": (DetectArgs, list[Detection], ("monitor",)),
+    "collect_shape_samples": (CollectSamplesArgs, ShapeSampleBatch, ("monitor",)),
+    "observe_spot": (ObserveSpotArgs, SpotObservation, ("monitor",)),
+    "grasp": (GraspCommand, type(None), ("manipulator",)),
+    "place": (PlaceCommand, type(None), ("manipulator",)),
+    "stop": (NoArgs, type(None), ("monitor", "manipulator")),
+}
+
+
+class GoalRequest(_Wire):
+    """Body of a query on ``cmd/<command>``."""
+
+    goal_id: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")
+    args: dict[str, Any] = Field(default_factory=dict)
+
+
+class GoalAccepted(_Wire):
+    goal_id: str
+
+
+class ErrorReply(_Wire):
+    error: str
+
+
+class GoalFeedback(_Wire):
+    goal_id: str
+    text: str
+    stamp_s: float
+
+
+class RobotState(_Wire):
+    robot: str
+    role: str
+    pose: Pose
+    active_goals: list[str] = Field(default_factory=list)
+    stamp_s: float
+
+
+class RobotInfo(_Wire):
+    robot: str
+    role: str
+    protocol_version: int = PROTOCOL_VERSION
+    camera_to_base: Pose | None = None
+    commands: list[str]
+
+
+class Keys:
+    """Key expressions of one robot under a prefix."""
+
+    def __init__(self, prefix: str, robot: str) -> None:
+        self.root = f"{prefix}/{robot}"
+        self.alive = f"{self.root}/alive"
+        self.state = f"{self.root}/state"
+        self.info = f"{self.root}/info"
+        self.cmd_any = f"{self.root}/cmd/*"
+        self.goal_any = f"{self.root}/goal/*/*"
+
+    def cmd(self, command: str) -> str:
+        return f"{self.root}/cmd/{command}"
+
+    def goal(self, goal_id: str, part: str) -> str:
+        return f"{self.root}/goal/{goal_id}/{part}"
+
+
+def last_chunks(key: str, count: int) -> list[str]:
+    """The last ``count`` '/'-separated chunks of a key."""
+    return str(key).split("/")[-count:]
+
+
+SAMPLES_ENCODING = f"{BINARY};{SAMPLES_SCHEMA}"
+
+
+def json_encoding(model: str) -> str:
+    """Encoding string of a JSON payload of ``model``, e.g. 'application/json;spotter.RobotState'."""
+    return f"{JSON};spotter.{model}"
+
+
+def dump(model: BaseModel) -> bytes:
+    return model.model_dump_json().encode()
+
+
+def parse(model: type[BaseModel], payload: bytes, what: str) -> Any:
+    """Parse JSON ``payload`` as ``model``.
+
+    Raises:
+        WireError: naming the first bad field, e.g. "args.n: Input should be a valid integer".
+    """
+    try:
+        return model.model_validate_json(payload)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"]) or "payload"
+        raise WireError(f"{what}: {loc}: {err['msg']}") from None
+
+
+def parse_args(command: str, args: dict[str, Any]) -> BaseModel:
+    """Validate a command's arguments.
+
+    Raises:
+        WireError: unknown command or bad argument.
+    """
+    if command not in COMMANDS:
+        raise WireError(f"unknown command '{command}' (commands: {', '.join(COMMANDS)})")
+    model = COMMANDS[command][0]
+    try:
+        return model.model_validate(args)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"]) or "args"
+        raise WireError(f"{command}: args.{loc}: {err['msg']}") from None
+
+
+# -- results -------------------------------------------------------------------------------
+
+_SAMPLE_COLUMNS = 8  # L1 L2 L3 (m), yaw (rad), centre x y z (m), stamp (s)
+
+
+def encode_result(goal_id: str, result: CommandResult) -> tuple[bytes, str]:
+    """Serialise a goal's result; shape-sample batches go as a binary float64 block.
+
+    Binary layout: uint32 LE header length, UTF-8 JSON header (a GoalResult whose ``value``
+    is the batch without its per-sample lists, plus ``n``), then n x 8 float64 LE rows
+    (L1, L2, L3, yaw, cx, cy, cz, stamp).
+    """
+    header = {"goal_id": goal_id, "state": result.state.value, "reason": result.reason}
+    value = result.value
+    if isinstance(value, ShapeSampleBatch):
+        rows = np.column_stack(
+            [
+                value.array_m(),
+                np.asarray(value.yaws_rad, float),
+                np.asarray(value.centres_m, float).reshape(-1, 3),
+                np.asarray(value.stamps_s, float),
+            ]
+        ).astype("<f8")
+        meta = value.model_dump(mode="json", exclude={"samples_m", "yaws_rad", "centres_m", "stamps_s"})
+        header["value"] = {**meta, "n": len(rows)}
+        head = json.dumps(header).encode()
+        return struct.pack("<I", len(head)) + head + rows.tobytes(), SAMPLES_ENCODING
+    header["value"] = _jsonable(value)
+    return json.dumps(header).encode(), json_encoding("GoalResult")
+
+
+def decode_result(payload: bytes, encoding_str: str, value_type: Any) -> tuple[str, CommandResult]:
+    """Inverse of :func:`encode_result`: (goal_id, result with a typed value).
+
+    Raises:
+        WireError: truncated or malformed payload.
+    """
+    try:
+        if SAMPLES_SCHEMA in encoding_str:
+            (n_head,) = struct.unpack_from("<I", payload, 0)
+            header = json.loads(payload[4 : 4 + n_head])
+            meta = header["value"]
+            n = int(meta.pop("n"))
+            rows = np.frombuffer(payload, dtype="<f8", offset=4 + n_head).reshape(n, _SAMPLE_COLUMNS)
+            value: Any = ShapeSampleBatch(
+                **meta,
+                samples_m=[tuple(r) for r in rows[:, 0:3].tolist()],
+                yaws_rad=rows[:, 3].tolist(),
+                centres_m=[tuple(r) for r in rows[:, 4:7].tolist()],
+                stamps_s=rows[:, 7].tolist(),
+            )
+        else:
+            header = json.loads(payload)
+            raw = header.get("value")
+            value = None if raw is None else TypeAdapter(value_type).validate_python(raw)
+        return header["goal_id"], CommandResult(
+            state=CommandState(header["state"]), reason=header.get("reason", ""), value=value
+        )
+    except (ValueError, KeyError, struct.error, ValidationError) as exc:
+        raise WireError(f"malformed result: {exc}") from None
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, BaseModel):
+        return value.model_dump(mode="json")
+    if isinstance(value, list):
+        return [_jsonable(v) for v in value]
+    return value

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import py_trees
 
-from behaviours.context import LeafContext, RunReport
+from behaviours.context import RunReport
+from orchestrator import worlds
 from orchestrator.errors import UserError
-from orchestrator.runner import run_tree
 from orchestrator.site import Site, load_site
-from orchestrator.tree_loader import load_tree
+from orchestrator.tree_loader import LoadedTree, load_run_tree
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SIM_LAB = REPO_ROOT / "sites" / "sim_lab.yaml"
@@ -181,21 +181,15 @@ def _sim(args: argparse.Namespace) -> int:
 
 def _validate(args: argparse.Namespace) -> int:
     site = load_site(args.site)
-    load_tree(args.tree, site, _offline_context(site))
+    load_run_tree(args.tree, site)
     print(f"{args.tree}: ok (site {site.name}: robots {', '.join(site.robots)})")
     return 0
 
 
 def _show(args: argparse.Namespace) -> int:
     site = load_site(args.site)
-    root = load_tree(args.tree, site, _offline_context(site))
-    print(py_trees.display.unicode_tree(root))
+    print(py_trees.display.unicode_tree(load_run_tree(args.tree, site).root))
     return 0
-
-
-def _offline_context(site: Site) -> LeafContext:
-    # Leaves only touch drivers in setup(), which validate and show never call.
-    return LeafContext(drivers={}, roles=site.roles(), spots=site.spots(), arms=site.arms())
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -205,10 +199,9 @@ def _run(args: argparse.Namespace) -> int:
         )
     site = load_site(args.site or SIM_LAB)
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
-    # Check the tree before opening any session, so file mistakes exit 2 at once.
-    load_tree(args.tree, site, _offline_context(site))
-    kwargs = dict(
-        site=site,
+    # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
+    tree = load_run_tree(args.tree, site)
+    run_kwargs = dict(
         record_dir=record,
         rate_hz=args.rate,
         timeout_s=args.timeout,
@@ -217,23 +210,41 @@ def _run(args: argparse.Namespace) -> int:
     if args.stub and not args.sim:
         if not args.quiet:
             print(
-                f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, seed {args.seed}); record in {record}/"
+                f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, "
+                f"seed {args.seed}); record in {record}/"
             )
-        result = run_tree(
-            args.tree,
-            drivers=_stub_drivers(site, args.seed),
-            extra_report={"mode": "stub", "seed": args.seed},
-            **kwargs,
-        )
+        result = worlds.run_on_stub(tree, site, args.seed, **run_kwargs)
     else:
-        result = _run_on_zenoh(args, site, kwargs)
+        result = _run_on_zenoh(args, tree, site, run_kwargs)
     line = f"spotter: {result.outcome} after {result.ticks} ticks"
     print(line + (f": {result.failure_reason}" if result.failure_reason else ""))
     figures = _plots(result.report, result.record_dir)
-    print(
-        f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{''.join(', ' + f.name for f in figures)})"
-    )
+    names = "".join(", " + f.name for f in figures)
+    print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{names})")
     return result.exit_code
+
+
+def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kwargs: dict):
+    from orchestrator.sim_launch import DEFAULT_SCENE
+
+    sim = (
+        worlds.SimOptions(scene=args.scene or DEFAULT_SCENE, seed=args.seed, time_scale=args.time_scale)
+        if args.sim
+        else None
+    )
+    if not args.quiet:
+        where = (
+            f"the SIMULATION of {sim.scene.name} (seed {sim.seed}, {sim.time_scale:g}x real time)"
+            if sim is not None
+            else "robots"
+        )
+        print(
+            f"spotter: running {args.tree} on {where} over Zenoh (router {site.zenoh.router}); "
+            f"record in {run_kwargs['record_dir']}/"
+        )
+    return worlds.run_on_zenoh(
+        tree, site, args.site or SIM_LAB, sim=sim, connect_timeout_s=args.connect_timeout, **run_kwargs
+    )
 
 
 def _calibrate(args: argparse.Namespace) -> int:
@@ -259,16 +270,12 @@ def _calibrate(args: argparse.Namespace) -> int:
         n_samples=args.samples,
         radius_m=args.radius_m,
     )
-    kwargs = dict(site=site, record_dir=record, rate_hz=0.0, timeout_s=None, on_tick=None)
+    tree = load_run_tree(args.tree, site)
+    run_kwargs = dict(record_dir=record, rate_hz=0.0, timeout_s=None, on_tick=None)
     if args.stub:
-        result = run_tree(
-            args.tree,
-            drivers=_stub_drivers(site, args.seed),
-            extra_report={"mode": "stub", "seed": args.seed},
-            **kwargs,
-        )
+        result = worlds.run_on_stub(tree, site, args.seed, **run_kwargs)
     else:
-        result = _run_on_zenoh(args, site, kwargs)
+        result = _run_on_zenoh(args, tree, site, run_kwargs)
     views = result.report.get("viewpoints", [])
     if result.outcome != "SUCCESS" or sum("d_optimality" in v for v in views) < 2:
         print(
@@ -306,104 +313,6 @@ def _plot(args: argparse.Namespace) -> int:
     for figure in _plots(report, args.record):
         print(figure)
     return 0
-
-
-def _run_on_zenoh(args: argparse.Namespace, site: Site, kwargs: dict):
-    from contextlib import nullcontext
-
-    from drivers.zenoh.client import RobotUnavailable
-    from drivers.zenoh.fleet import ZenohFleet
-    from orchestrator.sim_launch import DEFAULT_SCENE, SimProcesses
-
-    z = site.zenoh
-    site_path = args.site or SIM_LAB
-    scene = args.scene or DEFAULT_SCENE
-    extra = {"mode": "zenoh", "router": z.router}
-    if args.sim:
-        extra = {
-            "mode": "sim",
-            "router": z.router,
-            "seed": args.seed,
-            "scene": str(scene),
-            "time_scale": args.time_scale,
-            "detectors": {n: r.perception.detector for n, r in site.robots.items() if r.role == "monitor"},
-        }
-    if not args.quiet:
-        where = (
-            f"the SIMULATION of {scene.name} (seed {args.seed}, {args.time_scale:g}x real time)"
-            if args.sim
-            else "robots"
-        )
-        print(
-            f"spotter: running {args.tree} on {where} over Zenoh (router {z.router}); record in {kwargs['record_dir']}/"
-        )
-    with ZenohFleet(z, site.roles(), site.command_timeouts_s) as fleet:
-        sim = (
-            SimProcesses(
-                site=site_path,
-                scene=scene,
-                robots=list(site.robots),
-                seed=args.seed,
-                log_dir=kwargs["record_dir"],
-                time_scale=args.time_scale,
-            )
-            if args.sim
-            else nullcontext()
-        )
-        with sim:
-            if args.sim:
-                sim.wait_ready(args.connect_timeout)
-            try:
-                fleet.connect(args.connect_timeout)
-            except RobotUnavailable as exc:
-                raise UserError(
-                    str(site_path), "robots", f"{exc} (is `spotter agent` running and pointed at {z.router}?)"
-                ) from None
-            result = run_tree(
-                args.tree, drivers=fleet.clients, health_check=fleet.health, extra_report=extra, **kwargs
-            )
-    if args.sim:
-        _add_ground_truth(result, scene)
-    return result
-
-
-def _add_ground_truth(result, scene_path: Path) -> None:
-    """The simulated target's true dimensions and centre, for the error plots and the note."""
-    import math
-
-    from orchestrator.run_record import write_report
-    from sim_stubs.sim.scene import load_scene
-
-    target = result.report.get("target")
-    if not target:
-        return
-    scene = load_scene(scene_path)
-    cx, cy = target["centre_global_m"][:2]
-    same = [(c, s) for c, s in zip(scene.objects, scene.initial_states()) if c.label == target["label"]]
-    if not same:
-        return
-    c, s = min(same, key=lambda cs: math.hypot(cs[1].x_m - cx, cs[1].y_m - cy))
-    result.report["ground_truth"] = {
-        "object": c.name,
-        "label": c.label,
-        "dims_m": [max(c.length_m, c.width_m), min(c.length_m, c.width_m), c.height_m],
-        "centre_m": [s.x_m, s.y_m, s.z_m],
-        "yaw_rad": s.yaw_rad,
-    }
-    write_report(result.record_dir / "report.json", result.report)
-
-
-def _stub_drivers(site: Site, seed: int) -> dict[str, object]:
-    """Stub drivers under the site's robot names (first monitor, first manipulator)."""
-    from sim_stubs.stub.world import StubWorld, paper_lab_scenario
-
-    world = StubWorld(paper_lab_scenario(seed=seed))
-    by_role = {"monitor": world.monitor, "manipulator": world.manipulator}
-    drivers: dict[str, object] = {}
-    for name, robot in site.robots.items():
-        if robot.role in by_role:
-            drivers[name] = by_role.pop(robot.role)
-    return drivers
 
 
 class _Printer:

@@ -12,10 +12,10 @@ from typing import Any
 import py_trees
 from py_trees.common import Status
 
-from behaviours.context import LeafContext, RunReport
+from behaviours.context import RunReport
 from orchestrator.run_record import EventLog, build_report, write_report
 from orchestrator.site import Site
-from orchestrator.tree_loader import load_tree
+from orchestrator.tree_loader import LoadedTree, load_run_tree
 
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_INTERRUPTED = 0, 1, 130
 
@@ -59,7 +59,7 @@ def failure_reasons(root: py_trees.behaviour.Behaviour) -> str:
 
 
 def run_tree(
-    tree_path: str | Path,
+    tree: LoadedTree | str | Path,
     *,
     site: Site,
     drivers: Mapping[str, Any],
@@ -73,7 +73,8 @@ def run_tree(
     """Load, set up and tick a tree; write the run record whatever happens.
 
     Args:
-        tree_path: BT.CPP v4 XML file.
+        tree: the tree loaded by :func:`~orchestrator.tree_loader.load_run_tree`, or its
+            BT.CPP v4 XML file (loaded here).
         site: validated site.
         drivers: robot name -> driver.
         record_dir: created if missing; receives events.jsonl and report.json.
@@ -87,20 +88,22 @@ def run_tree(
     Raises:
         UserError: a problem in the tree file (before anything runs or is recorded).
     """
-    context = LeafContext(drivers=drivers, roles=site.roles(), spots=site.spots(), arms=site.arms())
-    root = load_tree(tree_path, site, context)
+    if not isinstance(tree, LoadedTree):
+        tree = load_run_tree(tree, site)
+    tree_path, root, context = tree.path, tree.root, tree.context
+    context.drivers = dict(drivers)
     for key, value in site_blackboard(site).items():
         py_trees.blackboard.Blackboard.set(key, value)
     record_dir.mkdir(parents=True, exist_ok=True)
     events = EventLog(record_dir / "events.jsonl")
-    tree = py_trees.trees.BehaviourTree(root)
-    tree.add_visitor(events.visitor())
+    bt = py_trees.trees.BehaviourTree(root)
+    bt.add_visitor(events.visitor())
     py_trees.blackboard.Blackboard.enable_activity_stream(maximum_size=100_000)
     ticks, outcome, reason = 0, "FAILURE", ""
     started = time.time()
     try:
         events.note(0, "start", tree=str(tree_path), site=site.name)
-        tree.setup(timeout=15.0)
+        bt.setup(timeout=15.0)
         period = 1.0 / rate_hz if rate_hz > 0 else 0.0
         next_tick = time.monotonic()
         while True:
@@ -111,7 +114,7 @@ def run_tree(
                 break
             ticks += 1
             events.begin_tick(ticks)
-            tree.tick()
+            bt.tick()
             changes = events.status_changes(ticks, root)
             events.blackboard_writes(ticks)
             events.flush()

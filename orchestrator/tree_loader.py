@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 from pathlib import Path
 
 import py_trees
@@ -31,3 +32,22 @@ def load_tree(path: str | Path, site: Site, context: LeafContext) -> py_trees.be
         return parse_behaviour_tree_xml(str(path), node_registry=registry)
     except Exception as exc:  # the experimental parser raises many types; all are file problems here
         raise UserError(str(path), "", f"tree could not be built: {exc}") from None
+
+
+@dataclass(frozen=True)
+class LoadedTree:
+    """A tree file built once for a run, and the context its leaves were given.
+
+    The context's ``drivers`` start empty: leaves touch drivers only in ``setup()``, so the
+    runner fills them in (once the robots are connected) before setting the tree up.
+    """
+
+    path: Path
+    root: py_trees.behaviour.Behaviour
+    context: LeafContext
+
+
+def load_run_tree(path: str | Path, site: Site) -> LoadedTree:
+    """Validate and build ``path`` for a run on ``site`` (see :func:`load_tree`)."""
+    context = LeafContext(drivers={}, roles=site.roles(), spots=site.spots(), arms=site.arms())
+    return LoadedTree(Path(path), load_tree(path, site, context), context)

@@ -52,6 +52,7 @@ from behaviours.leaves.grasp_short_edge import GraspShortEdge  # noqa: E402
 from behaviours.viewpoint.assessment import ViewAssessment, ViewPolicy, assess_view  # noqa: E402
 from behaviours.viewpoint.circle_geometry import bearing_rad, summarise_samples, viewpoint_pose  # noqa: E402
 from drivers import frames  # noqa: E402
+from drivers.amir740_kinematics import GRIPPER_MAX_OPENING_M  # noqa: E402
 from drivers.messages import CommandState, CuboidEstimate, Pose, Vector3, wrap_angle  # noqa: E402
 from orchestrator.site import Site, load_site  # noqa: E402
 from sim_stubs.sim.inprocess_world import InProcessWorld, build_world  # noqa: E402
@@ -152,7 +153,7 @@ class Lab:
 
     @property
     def max_opening_m(self) -> float:
-        return self.site.robots[MANIPULATOR].gripper_max_opening_m or 0.09
+        return self.site.robots[MANIPULATOR].gripper_max_opening_m or GRIPPER_MAX_OPENING_M
 
     def view_pose(self, alpha_deg: float) -> Pose:
         """Base pose putting the camera RADIUS_M from the true box centre at view angle alpha (degrees)."""

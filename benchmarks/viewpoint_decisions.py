@@ -30,13 +30,13 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from behaviours.viewpoint.search_plan import (  # noqa: E402
-    ViewRecord,
     best_view,
     circle_travel_m,
     fold_beta,
     plan_view_angles,
 )
-from behaviours.viewpoint.stopping_rule import Decision, SequentialDRule  # noqa: E402
+from behaviours.viewpoint.stopping_rule import Decision, LookResult, SequentialDRule  # noqa: E402
+from behaviours.viewpoint.view_record import ViewRecord, ViewStatistics  # noqa: E402
 
 SD_M = np.array([0.002, 0.0015, 0.001])
 CORR = np.array([[1.0, 0.3, 0.1], [0.3, 1.0, 0.2], [0.1, 0.2, 1.0]])
@@ -68,6 +68,18 @@ def run_rule(rule: SequentialDRule, x: np.ndarray):
         r = rule.assess(x[:n])
         if r.decision is not Decision.CONTINUE:
             return r
+
+
+def _record(bearing_rad: float, r: LookResult) -> ViewRecord:
+    """A view's record from the rule's last look; its lower bound is one-sided (high = inf)."""
+    stats = ViewStatistics(d_optimality=r.d_point, log10_d=math.log10(r.d_point), ci95=(r.d_lower, math.inf))
+    return ViewRecord(
+        alpha_deg=math.degrees(bearing_rad),
+        bearing_rad=bearing_rad,
+        n_samples=r.n_used,
+        decision=r.decision.value,
+        stats=stats,
+    )
 
 
 def one_cell(task):
@@ -153,8 +165,8 @@ def one_search(task):
             d = float(d_profile(fold_beta(alpha, yaw), PROFILES[profile]))
             r = run_rule(rule, draw(rng, "gaussian", scale=(TRUE_D_CM6 / d) ** (1.0 / 6.0)))
             samples += r.n_used
-            records.append(ViewRecord(float(alpha), r.d_lower, r.d_point, r.decision is Decision.ABOVE))
-            if records[-1].accepted:
+            records.append(_record(float(alpha), r))
+            if records[-1].above:
                 break
         choice = best_view(records)
         path = [r.bearing_rad for r in records] + (
@@ -182,7 +194,8 @@ def search_table(trials: int, seed: int, pool: Pool, step_deg: float = 10.0, rad
     )
     for (profile, name), r in zip(keys, res):
         print(
-            f"{profile:12s} {name:10s} {r[:, 0].mean():10.2f} {np.percentile(r[:, 0], 95):10.0f} {r[:, 1].mean():9.2f} "
+            f"{profile:12s} {name:10s} {r[:, 0].mean():10.2f} {np.percentile(r[:, 0], 95):10.0f} "
+            f"{r[:, 1].mean():9.2f} "
             f"{np.percentile(r[:, 1], 95):10.2f} {r[:, 2].mean():8.0f} {r[:, 3].mean():6.2f}"
         )
 

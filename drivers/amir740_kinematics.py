@@ -58,6 +58,9 @@ WRIST_TO_TOOL_M = WRIST_TO_ROLL_M + ROLL_TO_TOOL_M
 """J4 axis -> tool point along the approach axis, metres (0.12)."""
 MAX_WRIST_REACH_M = UPPER_ARM_M + FOREARM_M
 """Largest shoulder -> J4 distance, metres."""
+GRIPPER_MAX_OPENING_M = 0.09
+"""Widest finger opening of the AMIR 740's gripper (its stated value), metres; the default
+wherever a site does not give ``gripper_max_opening_m``."""
 
 NUM_JOINTS = 5
 JOINT_NAMES = ("J1", "J2", "J3", "J4", "J5")

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import zenoh
 
+from drivers.amir740_kinematics import GRIPPER_MAX_OPENING_M
 from drivers.zenoh.agent import RobotAgent
 from drivers.zenoh.config import client_config
 from orchestrator.errors import UserError
@@ -164,7 +165,7 @@ def _sim_drivers(
                 start=start_pose,
                 arm_mount=mount,
                 time_scale=args.time_scale,
-                max_opening_m=robot.gripper_max_opening_m or 0.09,
+                max_opening_m=robot.gripper_max_opening_m or GRIPPER_MAX_OPENING_M,
             )
         cleanup.callback(sim.close)
         drivers[name] = sim.driver
@@ -234,7 +235,7 @@ def _hardware_drivers(site: Site, args: argparse.Namespace, cleanup: ExitStack) 
                 base=base,
                 arm=arm,
                 arm_mount=mount,
-                max_opening_m=robot.gripper_max_opening_m or 0.09,
+                max_opening_m=robot.gripper_max_opening_m or GRIPPER_MAX_OPENING_M,
             )
             cleanup.callback(driver.close)
         else:

@@ -10,15 +10,19 @@ import math
 import statistics
 from pathlib import Path
 
+from behaviours.viewpoint.view_record import ViewRecord
+
 TEMPLATE = """<?xml version="1.0"?>
-<!-- Written by `spotter calibrate`: D at views {start:g}..{end:g} deg every {step:g} deg, {n} samples each. -->
+<!-- Written by `spotter calibrate`:
+     D at views {start:g}..{end:g} deg every {step:g} deg, {n} samples each. -->
 <root BTCPP_format="4" main_tree_to_execute="Calibrate">
   <BehaviorTree ID="Calibrate">
     <Sequence name="calibrate">
       <DetectTarget name="find_object" robot="{monitor}" label="{label}" target="{{target}}"/>
-      <SweepViewpoints name="views" robot="{monitor}" target="{{target}}" radius_m="{radius}" strategy="sweep"
-                       start_deg="{start:g}" step_deg="{step:g}" span_deg="{span:g}" n_samples="{n}" decision_rule="point"
-                       threshold="1e300" on_no_view="best_view" observation="{{observation}}" alpha_deg="{{alpha_deg}}"/>
+      <SweepViewpoints name="views" robot="{monitor}" target="{{target}}" radius_m="{radius}"
+                       strategy="sweep" start_deg="{start:g}" step_deg="{step:g}" span_deg="{span:g}"
+                       n_samples="{n}" decision_rule="point" threshold="1e300" on_no_view="best_view"
+                       observation="{{observation}}" alpha_deg="{{alpha_deg}}"/>
     </Sequence>
   </BehaviorTree>
 </root>
@@ -52,42 +56,45 @@ def write_calibration_tree(
     return path
 
 
-def suggest_threshold(views: list[dict]) -> tuple[float, str]:
+def suggest_threshold(views: list[ViewRecord]) -> tuple[float, str]:
     """A threshold between the typical view and the best one, and why.
 
     The geometric mean of the median view's D and the best view's lower 95 % bound: a view as
     good as the best passes with confidence, a typical one does not. The paper set its
     threshold by eye from the same kind of evaluation ("considering exploration costs").
     """
-    views = [v for v in views if "d_optimality" in v]  # degenerate views have no D
+    views = [v for v in views if not v.degenerate]
     if len(views) < 2:
         raise ValueError("need at least two views with a D to suggest a threshold")
-    best = max(views, key=lambda v: v["ci95"][0])
-    median = statistics.median(v["d_optimality"] for v in views)
-    low = best["ci95"][0]
+    best = max(views, key=lambda v: v.d_lower)
+    median = statistics.median(v.d_optimality for v in views)
+    low = best.d_lower
     threshold = math.sqrt(median * low) if low > median else low
     why = (
         (
             f"geometric mean of the median view's D ({median:.3g}) and the best view's lower 95% bound "
-            f"({low:.3g}, at {best['alpha_deg']:g} deg)"
+            f"({low:.3g}, at {best.alpha_deg:g} deg)"
         )
         if low > median
         else (
-            f"the best view's lower 95% bound ({low:.3g}, at {best['alpha_deg']:g} deg): views are not clearly different"
+            f"the best view's lower 95% bound ({low:.3g}, at {best.alpha_deg:g} deg): "
+            "views are not clearly different"
         )
     )
     return threshold, why
 
 
-def table(views: list[dict]) -> str:
+def table(views: list[ViewRecord]) -> str:
     """The evaluation as printed lines."""
     lines = [f"{'alpha deg':>9s} {'n':>5s} {'D cm^-6':>11s} {'95% interval':>25s} {'log10 D':>8s}"]
     for v in views:
-        if "d_optimality" not in v:
-            lines.append(f"{v['alpha_deg']:9.1f} {v['n_samples']:5d} degenerate: {v['reason']}")
+        if v.degenerate:
+            lines.append(f"{v.alpha_deg:9.1f} {v.n_samples:5d} degenerate: {v.reason}")
             continue
-        lo, hi = v["ci95"]
+        lo, hi = v.stats.ci95
+        interval = f"[{lo:.3g}, {hi:.3g}]"
         lines.append(
-            f"{v['alpha_deg']:9.1f} {v['n_samples']:5d} {v['d_optimality']:11.4g} {f'[{lo:.3g}, {hi:.3g}]':>25s} {v['log10_d']:8.2f}"
+            f"{v.alpha_deg:9.1f} {v.n_samples:5d} {v.d_optimality:11.4g} {interval:>25s} "
+            f"{v.stats.log10_d:8.2f}"
         )
     return "\n".join(lines)

@@ -14,6 +14,7 @@ from pathlib import Path
 import py_trees
 
 from behaviours.context import RunReport
+from behaviours.viewpoint.view_record import ViewRecord
 from orchestrator import worlds
 from orchestrator.errors import UserError
 from orchestrator.site import Site, load_site
@@ -165,7 +166,8 @@ def _sim(args: argparse.Namespace) -> int:
     )
     with procs:
         print(
-            f"spotter sim: world and agents ({', '.join(site.robots)}) started; they connect to {site.zenoh.router} when an orchestrator runs "
+            f"spotter sim: world and agents ({', '.join(site.robots)}) started; "
+            f"they connect to {site.zenoh.router} when an orchestrator runs "
             f"(`spotter run TREE --site {args.site}`). Logs in {args.logs}/. Ctrl-C stops.",
             flush=True,
         )
@@ -276,10 +278,11 @@ def _calibrate(args: argparse.Namespace) -> int:
         result = worlds.run_on_stub(tree, site, args.seed, **run_kwargs)
     else:
         result = _run_on_zenoh(args, tree, site, run_kwargs)
-    views = result.report.get("viewpoints", [])
-    if result.outcome != "SUCCESS" or sum("d_optimality" in v for v in views) < 2:
+    views = [ViewRecord.from_json(v) for v in result.report.get("viewpoints", [])]
+    if result.outcome != "SUCCESS" or sum(not v.degenerate for v in views) < 2:
         print(
-            f"spotter calibrate: evaluation did not complete: {result.failure_reason or 'fewer than two views with a D'}",
+            "spotter calibrate: evaluation did not complete: "
+            f"{result.failure_reason or 'fewer than two views with a D'}",
             file=sys.stderr,
         )
         return 1
@@ -328,16 +331,13 @@ class _Printer:
             print(f"--- tick {tick} ---")
             print(py_trees.display.unicode_tree(root, show_status=True))
         views = report.get("viewpoints", [])
-        for v in views[self.views_printed :]:
-            if "d_optimality" not in v:  # a degenerate view
-                print(
-                    f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  degenerate: {v['reason']}"
-                )
+        for v in map(ViewRecord.from_json, views[self.views_printed :]):
+            head = f"view alpha={v.alpha_deg:6.1f} deg  n={v.n_samples:5d}"
+            if v.degenerate:
+                print(f"{head}  degenerate: {v.reason}")
                 continue
-            mark = "above" if v["above_threshold"] else "below"
-            print(
-                f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  D={v['d_optimality']:.4g} cm^-6  (log10 {v['log10_d']:.2f}, {mark} threshold)"
-            )
+            mark = "above" if v.above else "below"
+            print(f"{head}  D={v.d_optimality:.4g} cm^-6  (log10 {v.stats.log10_d:.2f}, {mark} threshold)")
         self.views_printed = len(views)
 
 

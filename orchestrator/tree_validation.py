@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from py_trees.parsers.behaviour_tree_xml import DECORATOR_NODES
-from py_trees.ports_utils import convert_str_to_type
 
 from orchestrator.errors import UserError
+from orchestrator.port_checks import check_leaf_ports
 from orchestrator.site import Site
 
 COMPOSITES = {"sequence", "selector", "fallback", "parallel"}
@@ -113,7 +113,7 @@ def _walk(
     if tag in registry:
         if node.children:
             raise UserError(path, where, f"leaf <{tag}> cannot have children")
-        _check_leaf(node, path, registry[tag], site)
+        check_leaf_ports(path, where, tag, node.attrs, registry[tag], site)
         return
     low = tag.lower()
     if low in ("subtree", "subtreeplus"):
@@ -121,7 +121,8 @@ def _walk(
             raise UserError(
                 path,
                 where,
-                f"SubTree ID '{node.attrs.get('ID')}' is not a BehaviorTree in this file (have: {', '.join(sorted(trees))})",
+                f"SubTree ID '{node.attrs.get('ID')}' is not a BehaviorTree in this file "
+                f"(have: {', '.join(sorted(trees))})",
             )
         return
     if low in COMPOSITES or low in DECORATOR_NODES:
@@ -138,90 +139,6 @@ def _walk(
     raise UserError(
         path,
         where,
-        f"unknown node <{tag}>: expected a control node (Sequence, Fallback, Parallel, a decorator, SubTree) or a leaf ({known})",
+        f"unknown node <{tag}>: expected a control node (Sequence, Fallback, Parallel, a decorator, "
+        f"SubTree) or a leaf ({known})",
     )
-
-
-def _check_leaf(node: XmlNode, path: str, cls: type, site: Site) -> None:
-    where = f"line {node.line}"
-    inputs, outputs = cls.input_ports(), cls.output_ports()
-    for attr, value in node.attrs.items():
-        if attr == "name":
-            continue
-        if attr not in inputs and attr not in outputs:
-            raise UserError(
-                path, where, f"<{node.tag}> has no port '{attr}' (ports: {', '.join([*inputs, *outputs])})"
-            )
-        is_ref = value.startswith("{") and value.endswith("}")
-        if attr in outputs and not is_ref:
-            raise UserError(
-                path,
-                where,
-                f"<{node.tag}> output port '{attr}' must name a blackboard key like '{{{attr}}}', got '{value}'",
-            )
-        if attr in inputs and not is_ref:
-            _check_constant(node, path, cls, attr, value, site)
-    # Unwired outputs are fine: py_trees gives them a private key.
-    for port, info in inputs.items():
-        if info.required and not info.has_default and port not in node.attrs:
-            raise UserError(
-                path,
-                where,
-                f"<{node.tag}> is missing required port '{port}' ({info.description or info.data_type})",
-            )
-
-
-def _check_constant(node: XmlNode, path: str, cls: type, port: str, value: str, site: Site) -> None:
-    where = f"line {node.line}"
-    info = cls.input_ports()[port]
-    try:
-        ok, converted = convert_str_to_type(value, info.data_type)
-    except Exception:  # the converter raises assorted errors on bad text
-        ok = False
-    if not ok:
-        raise UserError(
-            path, where, f"<{node.tag}> port '{port}'='{value}': expected {_type_name(info.data_type)}"
-        )
-    bounds = getattr(cls, "PORT_BOUNDS", {}).get(port)
-    if bounds and not bounds[0] <= converted <= bounds[1]:
-        raise UserError(
-            path,
-            where,
-            f"<{node.tag}> port '{port}'={value}: expected a value in [{bounds[0]:g}, {bounds[1]:g}]",
-        )
-    choices = getattr(cls, "PORT_CHOICES", {}).get(port)
-    if choices and converted not in choices:
-        raise UserError(
-            path, where, f"<{node.tag}> port '{port}'='{value}': expected one of {', '.join(choices)}"
-        )
-    if port == "robot":
-        role = getattr(cls, "ROLE", None)
-        if converted not in site.robots:
-            raise UserError(
-                path,
-                where,
-                f"<{node.tag}> robot '{converted}' is not in site '{site.name}' (robots: {', '.join(sorted(site.robots))})",
-            )
-        if role and site.robots[converted].role != role:
-            raise UserError(
-                path,
-                where,
-                f"<{node.tag}> robot '{converted}' is a {site.robots[converted].role}, expected a {role}",
-            )
-    if port in getattr(cls, "SPOT_PORTS", ()):
-        for spot in [converted] if isinstance(converted, str) else converted:
-            if spot not in site.placement_spots:
-                raise UserError(
-                    path,
-                    where,
-                    f"<{node.tag}> spot '{spot}' is not in site '{site.name}' (spots: {', '.join(sorted(site.placement_spots)) or 'none'})",
-                )
-
-
-def _type_name(t: object) -> str:
-    names = {float: "a number", int: "an integer", str: "text", bool: "true or false"}
-    if t in names:
-        return names[t]
-    if getattr(t, "__origin__", None) is list:
-        return "a ';'-separated list"
-    return getattr(t, "__name__", str(t))

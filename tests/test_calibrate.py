@@ -4,12 +4,14 @@ import re
 
 import pytest
 
+from behaviours.viewpoint.view_record import ViewRecord, ViewStatistics
 from orchestrator.calibrate import suggest_threshold, table
 from orchestrator.cli import main
 
 
 def _view(alpha, d, lo):
-    return {"alpha_deg": alpha, "d_optimality": d, "ci95": [lo, d * 1.2], "n_samples": 1000, "log10_d": 0.0}
+    stats = ViewStatistics(d_optimality=d, log10_d=0.0, ci95=(lo, d * 1.2))
+    return ViewRecord(alpha_deg=alpha, bearing_rad=0.0, n_samples=1000, decision="below", stats=stats)
 
 
 def test_threshold_lies_between_the_typical_view_and_the_best_views_lower_bound():
@@ -27,12 +29,13 @@ def test_views_that_do_not_differ_get_the_best_lower_bound():
 
 
 def test_degenerate_views_are_left_out_of_the_suggestion_and_shown_in_the_table():
-    degenerate = {
-        "alpha_deg": 60,
-        "n_samples": 1000,
-        "decision": "degenerate",
-        "reason": "sample covariance is singular",
-    }
+    degenerate = ViewRecord(
+        alpha_deg=60,
+        bearing_rad=0.0,
+        n_samples=1000,
+        decision="degenerate",
+        reason="sample covariance is singular",
+    )
     views = [_view(0, 1e5, 9e4), degenerate, _view(30, 1.1e5, 9.5e4)]
     assert suggest_threshold(views)[0] == 9.5e4
     assert "60.0  1000 degenerate: sample covariance is singular" in table(views)

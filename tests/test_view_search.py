@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from behaviours.viewpoint.search_plan import (
-    ViewRecord,
     best_view,
     circle_travel_m,
     fold_beta,
@@ -15,6 +14,28 @@ from behaviours.viewpoint.search_plan import (
     symmetric_angles,
     wrap,
 )
+from behaviours.viewpoint.view_record import ViewRecord, ViewStatistics
+
+
+def _view(bearing_rad, d_lower, d_point, decision="below"):
+    stats = ViewStatistics(d_optimality=d_point, log10_d=math.log10(d_point), ci95=(d_lower, 2 * d_point))
+    return ViewRecord(
+        alpha_deg=math.degrees(bearing_rad),
+        bearing_rad=bearing_rad,
+        n_samples=100,
+        decision=decision,
+        stats=stats,
+    )
+
+
+def _degenerate(bearing_rad):
+    return ViewRecord(
+        alpha_deg=math.degrees(bearing_rad),
+        bearing_rad=bearing_rad,
+        n_samples=100,
+        decision="degenerate",
+        reason="sample covariance is singular",
+    )
 
 
 def test_sweep_visits_fixed_steps_from_start():
@@ -58,18 +79,40 @@ def test_circle_travel_takes_the_shorter_arc():
 
 def test_best_view_falls_back_to_max_lower_bound():
     records = [
-        ViewRecord(0.0, d_lower=2e5, d_point=9e5),  # high estimate, wide interval
-        ViewRecord(0.5, d_lower=6e5, d_point=8e5),
-        ViewRecord(1.0, d_lower=4e5, d_point=7e5),
+        _view(0.0, d_lower=2e5, d_point=9e5),  # high estimate, wide interval
+        _view(0.5, d_lower=6e5, d_point=8e5),
+        _view(1.0, d_lower=4e5, d_point=7e5),
     ]
     choice = best_view(records)
     assert choice.index == 1 and not choice.threshold_met
 
 
 def test_best_view_returns_the_accepted_view():
-    records = [ViewRecord(0.0, 9e5, 1e6), ViewRecord(0.5, 1.1e6, 2e6, accepted=True)]
+    records = [_view(0.0, 9e5, 1e6), _view(0.5, 1.1e6, 2e6, decision="above")]
     choice = best_view(records)
     assert choice.index == 1 and choice.threshold_met
+
+
+def test_best_view_never_chooses_a_degenerate_view():
+    records = [_degenerate(0.0), _view(0.5, 1e3, 2e3), _degenerate(1.0)]
+    choice = best_view(records)
+    assert choice.index == 1 and choice.record is records[1]
+
+
+def test_best_view_of_only_degenerate_views_is_an_error():
+    with pytest.raises(ValueError, match="no view with a D"):
+        best_view([_degenerate(0.0), _degenerate(0.5)])
+
+
+def test_view_record_round_trips_through_its_report_form():
+    for record in (_view(0.5, 1e3, 2e3, decision="above"), _degenerate(1.0)):
+        again = ViewRecord.from_json(record.to_json())
+        assert again.degenerate is record.degenerate and again.decision == record.decision
+        assert again.bearing_rad == pytest.approx(record.bearing_rad) and again.stats == record.stats
+    assert (
+        _degenerate(1.0).to_json()["above_threshold"] is False
+        and "d_optimality" not in _degenerate(1.0).to_json()
+    )
 
 
 def test_plan_view_angles_dispatches_by_strategy_name():

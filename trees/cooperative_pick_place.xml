@@ -15,7 +15,8 @@
       <DetectTarget name="detect_target" robot="monitor" label="bottle" target="{target}"/>
       <SweepViewpoints name="find_view" robot="monitor" target="{target}" radius_m="1.0"
                        strategy="symmetric" step_deg="10" decision_rule="sequential"
-                       n_samples="1000" threshold="{d_threshold_cm6}" alpha="0.05" beta="0.05" indifference="1.414"
+                       n_samples="1000" threshold="{d_threshold_cm6}"
+                       false_above_rate="0.05" false_below_rate="0.05" indifference="1.414"
                        covariance="mcd" on_no_view="best_view"
                        observation="{observation}" alpha_deg="{alpha_deg}" threshold_met="{threshold_met}"/>
       <SharePose name="share_pose" robot="manipulator" observation="{observation}"

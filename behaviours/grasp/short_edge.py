@@ -53,7 +53,7 @@ def plan_short_edge_grasp(
 
     Args:
         cuboid: object estimate; ``width_m`` is its short horizontal edge.
-        max_opening_m: gripper's maximum opening, metres (AMIR 740: 0.09).
+        max_opening_m: gripper's maximum opening, metres (AMIR 740: ``GRIPPER_MAX_OPENING_M``).
         margin_m: opening the fingers need beyond the object, metres.
         standoff_m: distance from object centre to base target, metres.
         from_x_m: robot's current x in the cuboid's frame, metres.

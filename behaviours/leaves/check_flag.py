@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from py_trees.common import Status
-from py_trees.ports import BehaviourWithPorts, NoDataAvailable, PortInformation
+from py_trees.ports import BehaviourWithPorts, NoDataAvailable
 
 from behaviours.context import LeafContext
+from behaviours.ports import input_port
 
 
 class CheckFlag(BehaviourWithPorts):
@@ -15,14 +16,8 @@ class CheckFlag(BehaviourWithPorts):
     """
 
     INPUT_PORTS = {
-        "value": PortInformation(
-            data_type=bool,
-            required=True,
-            description="The flag, usually a blackboard key like {threshold_met}.",
-        ),
-        "expected": PortInformation(
-            data_type=bool, required=False, default_value=True, description="Value that means SUCCESS."
-        ),
+        "value": input_port(bool, description="The flag, usually a blackboard key like {threshold_met}."),
+        "expected": input_port(bool, True, "Value that means SUCCESS."),
     }
     OUTPUT_PORTS = {}
 

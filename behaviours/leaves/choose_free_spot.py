@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
-from py_trees.common import Status
-from py_trees.ports import PortInformation
+import enum
 
-from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
+from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, Send, Step
 from behaviours.placement.spot_choice import NoVacantSpot, SpotAssessment, assess_spot, choose_spot
-from drivers.messages import SpotObservation, Vector3
+from behaviours.ports import input_port, output_port, robot_port
+from drivers.messages import CommandResult, SpotObservation, Vector3
+
+
+class Phase(enum.Enum):
+    OBSERVING = "observing spot"
 
 
 class ChooseFreeSpot(RobotLeaf):
@@ -20,45 +24,34 @@ class ChooseFreeSpot(RobotLeaf):
     ROLE = "monitor"
     INPUT_PORTS = {
         "robot": robot_port("monitor"),
-        "spots": PortInformation(
-            data_type=list[str],
-            required=True,
-            description="Candidate spot names from the site file, ';'-separated.",
+        "spots": input_port(
+            list[str], description="Candidate spot names from the site file, ';'-separated.", refers_to="spot"
         ),
-        "radius_m": PortInformation(
-            data_type=float, required=False, default_value=0.2, description="Vacancy radius, metres."
-        ),
+        "radius_m": input_port(float, 0.2, "Vacancy radius, metres.", bounds=(0.0, 5.0)),
     }
     OUTPUT_PORTS = {
-        "spot": PortInformation(data_type=str, required=True, description="Chosen spot name."),
-        "spot_position": PortInformation(
-            data_type=Vector3, required=True, description="Chosen spot centre, global frame."
-        ),
+        "spot": output_port(str, "Chosen spot name."),
+        "spot_position": output_port(Vector3, "Chosen spot centre, global frame."),
     }
-    PORT_BOUNDS = {"radius_m": (0.0, 5.0)}
-    SPOT_PORTS = ("spots",)
 
-    def start(self) -> None:
+    def start(self) -> Send:
         self.names: list[str] = self.get_input("spots")
         if not self.names:
             raise LeafFailure("no candidate spots given")
         self.radius_m = self.get_input("radius_m")
         self.centres = {n: self.context.spot(n) for n in self.names}
         self.assessments: dict[str, SpotAssessment] = {}
-        self._observe(0)
+        return self._observe(0, note="")
 
-    def step(self) -> Status:
-        result = self.poll()
-        if result is None:
-            return Status.RUNNING
+    def on_result(self, phase: Phase, result: CommandResult) -> Step:
         obs: SpotObservation = result.value
         name = self.names[self.index]
         self.assessments[name] = assess_spot(name, self.centres[name], obs.objects, radius_m=self.radius_m)
         self._report(None)
         if self.index + 1 < len(self.names):
-            self._observe(self.index + 1)
-            return self.running(
-                f"{name} is {self.assessments[name].occupancy}; looking at {self.names[self.index]}"
+            following = self.names[self.index + 1]
+            return self._observe(
+                self.index + 1, note=f"{name} is {self.assessments[name].occupancy}; looking at {following}"
             )
         try:
             chosen = choose_spot(self.assessments)
@@ -70,10 +63,15 @@ class ChooseFreeSpot(RobotLeaf):
         summary = ", ".join(f"{a.name} {a.occupancy}" for a in self.assessments.values())
         return self.succeed(f"chose {chosen.name} ({summary})")
 
-    def _observe(self, index: int) -> None:
+    def _observe(self, index: int, *, note: str) -> Send:
         self.index = index
         name = self.names[index]
-        self.send(f"observing spot {name}", self.driver.observe_spot(name, self.centres[name], self.radius_m))
+        return Send(
+            Phase.OBSERVING,
+            self.driver.observe_spot(name, self.centres[name], self.radius_m),
+            activity=f"observing spot {name}",
+            note=note,
+        )
 
     def _report(self, chosen: str | None) -> None:
         self.context.report.set(

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
-from py_trees.common import Status
-from py_trees.ports import PortInformation
+import enum
 
-from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
+from py_trees.common import Status
+
+from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, Send
+from behaviours.ports import input_port, output_port, robot_port
 from drivers import frames
-from drivers.messages import Detection
+from drivers.messages import CommandResult, Detection
+
+
+class Phase(enum.Enum):
+    DETECTING = "detecting"
 
 
 class DetectTarget(RobotLeaf):
@@ -20,40 +26,25 @@ class DetectTarget(RobotLeaf):
     ROLE = "monitor"
     INPUT_PORTS = {
         "robot": robot_port("monitor"),
-        "label": PortInformation(
-            data_type=str, required=True, description="Class name of the target, e.g. 'bottle'."
-        ),
-        "min_score": PortInformation(
-            data_type=float,
-            required=False,
-            default_value=0.5,
-            description="Lowest accepted detector score, 0..1.",
-        ),
+        "label": input_port(str, description="Class name of the target, e.g. 'bottle'."),
+        "min_score": input_port(float, 0.5, "Lowest accepted detector score, 0..1.", bounds=(0.0, 1.0)),
     }
     OUTPUT_PORTS = {
-        "target": PortInformation(
-            data_type=Detection,
-            required=True,
-            description="Best detection, centre in the global frame ('map').",
-        ),
+        "target": output_port(Detection, "Best detection, centre in the global frame ('map')."),
     }
-    PORT_BOUNDS = {"min_score": (0.0, 1.0)}
 
-    def start(self) -> None:
-        self.label = self.get_input("label")
+    def start(self) -> Send:
+        self.target_label = self.get_input("label")
         self.min_score = self.get_input("min_score")
         self.pose_at_detection = self.driver.robot_pose()
-        self.send("detecting", self.driver.detect(self.label))
+        return Send(Phase.DETECTING, self.driver.detect(self.target_label))
 
-    def step(self) -> Status:
-        result = self.poll()
-        if result is None:
-            return Status.RUNNING
+    def on_result(self, phase: Phase, result: CommandResult) -> Status:
         detections: list[Detection] = result.value or []
-        matching = [d for d in detections if d.label == self.label and d.score >= self.min_score]
+        matching = [d for d in detections if d.label == self.target_label and d.score >= self.min_score]
         if not matching:
             seen = ", ".join(f"{d.label} ({d.score:.2f})" for d in detections) or "nothing"
-            raise LeafFailure(f"no '{self.label}' with score >= {self.min_score:.2f}; saw {seen}")
+            raise LeafFailure(f"no '{self.target_label}' with score >= {self.min_score:.2f}; saw {seen}")
         best = max(matching, key=lambda d: d.score)
         T_cG = frames.matrix_from_pose(self.pose_at_detection) @ frames.matrix_from_pose(
             self.driver.camera_to_base()
@@ -70,5 +61,5 @@ class DetectTarget(RobotLeaf):
             },
         )
         return self.succeed(
-            f"'{self.label}' at ({centre.x_m:.3f}, {centre.y_m:.3f}) m, score {best.score:.2f}"
+            f"'{self.target_label}' at ({centre.x_m:.3f}, {centre.y_m:.3f}) m, score {best.score:.2f}"
         )

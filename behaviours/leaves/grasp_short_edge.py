@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
-from py_trees.common import Status
-from py_trees.ports import PortInformation
+import enum
 
 from behaviours.grasp.base_placement import Unreachable, base_pose_for_reach
 from behaviours.grasp.short_edge import GraspRefused, plan_short_edge_grasp
-from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
+from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, Send, Step
+from behaviours.ports import input_port, robot_port
 from drivers import frames
-from drivers.messages import CuboidEstimate, GraspCommand, Pose, wrap_angle
+from drivers.amir740_kinematics import GRIPPER_MAX_OPENING_M
+from drivers.messages import CommandResult, CuboidEstimate, GraspCommand, Pose, wrap_angle
+
+
+class Phase(enum.Enum):
+    MOVING = "moving to grasp pose"
+    GRASPING = "grasping"
 
 
 class GraspShortEdge(RobotLeaf):
@@ -19,8 +25,8 @@ class GraspShortEdge(RobotLeaf):
     is only valid until the robot moves, so each attempt re-expresses the object in the base
     frame from the robot's localised pose when it starts (the paper's chain evaluated at the
     moment of grasping). The base target goes to the robot in the global frame; after the
-    base arrives the object is re-expressed in the new base frame for the grasp command. Refuses, without moving,
-    when the short edge plus ``margin_m`` exceeds ``max_opening_m``.
+    base arrives the object is re-expressed in the new base frame for the grasp command.
+    Refuses, without moving, when the short edge plus ``margin_m`` exceeds ``max_opening_m``.
 
     Where the site describes the robot's arm (``robots.<name>.arm``), the base pose comes from
     the arm's inverse kinematics: the object on the arm's radial line at a reachable
@@ -31,35 +37,23 @@ class GraspShortEdge(RobotLeaf):
     ROLE = "manipulator"
     INPUT_PORTS = {
         "robot": robot_port("manipulator"),
-        "object": PortInformation(
-            data_type=CuboidEstimate, required=True, description="Object in the global frame ('map')."
+        "object": input_port(CuboidEstimate, description="Object in the global frame ('map')."),
+        "max_opening_m": input_port(
+            float, GRIPPER_MAX_OPENING_M, "Gripper opening, metres.", bounds=(0.0, 1.0)
         ),
-        "max_opening_m": PortInformation(
-            data_type=float, required=False, default_value=0.09, description="Gripper opening, metres."
-        ),
-        "margin_m": PortInformation(
-            data_type=float,
-            required=False,
-            default_value=0.01,
-            description="Opening needed beyond the object, metres.",
-        ),
-        "standoff_m": PortInformation(
-            data_type=float,
-            required=False,
-            default_value=0.35,
-            description="Object centre to base target, metres.",
-        ),
+        "margin_m": input_port(float, 0.01, "Opening needed beyond the object, metres.", bounds=(0.0, 1.0)),
+        "standoff_m": input_port(float, 0.35, "Object centre to base target, metres.", bounds=(0.0, 5.0)),
     }
     OUTPUT_PORTS = {}
-    PORT_BOUNDS = {"max_opening_m": (0.0, 1.0), "margin_m": (0.0, 1.0), "standoff_m": (0.0, 5.0)}
 
-    def start(self) -> None:
+    def start(self) -> Send:
         global_obj: CuboidEstimate = self.get_input("object")
         base_frame = f"{self.get_input('robot')}/base"
         self.pose_at_plan = self.driver.robot_pose()
         if global_obj.frame_id != self.pose_at_plan.frame_id:
             raise LeafFailure(
-                f"object is in frame '{global_obj.frame_id}', expected the global frame '{self.pose_at_plan.frame_id}' (SharePose's object_global)"
+                f"object is in frame '{global_obj.frame_id}', expected the global frame "
+                f"'{self.pose_at_plan.frame_id}' (SharePose's object_global)"
             )
         T_aG = frames.matrix_from_pose(self.pose_at_plan)
         obj = frames.transform_cuboid(global_obj, frames.invert(T_aG), base_frame)
@@ -88,7 +82,7 @@ class GraspShortEdge(RobotLeaf):
                 "succeeded": False,
             },
         )
-        self.send("moving to grasp pose", self.driver.move_base(target))
+        return Send(Phase.MOVING, self.driver.move_base(target))
 
     def _base_target(self, obj: CuboidEstimate, base_frame: str) -> Pose:
         try:
@@ -105,15 +99,14 @@ class GraspShortEdge(RobotLeaf):
             self.context.report.set("grasp", {"refused": str(exc)})
             raise LeafFailure(f"grasp refused: {exc}") from None
 
-    def step(self) -> Status:
-        result = self.poll()
-        if result is None:
-            return Status.RUNNING
-        if self.phase == "moving to grasp pose":
-            self.send("grasping", self.driver.grasp(self._command(result.value)))
-            return Status.RUNNING
-        self.context.report.get("grasp")["succeeded"] = True
-        return self.succeed(f"grasped across {self.plan.closing_width_m * 100:.1f} cm edge")
+    def on_result(self, phase: Phase, result: CommandResult) -> Step:
+        match phase:
+            case Phase.MOVING:
+                return Send(Phase.GRASPING, self.driver.grasp(self._command(result.value)))
+            case Phase.GRASPING:
+                self.context.report.get("grasp")["succeeded"] = True
+                return self.succeed(f"grasped across {self.plan.closing_width_m * 100:.1f} cm edge")
+        raise AssertionError(f"unknown phase {phase}")
 
     def _command(self, reached: Pose) -> GraspCommand:
         # Re-express the object in the base frame the robot actually reached.

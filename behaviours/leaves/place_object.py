@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import enum
 import math
 
-from py_trees.common import Status
-from py_trees.ports import PortInformation
-
 from behaviours.grasp.base_placement import Unreachable, base_pose_for_reach
-from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
+from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, Send, Step
+from behaviours.ports import input_port, robot_port
 from drivers import frames
-from drivers.messages import CuboidEstimate, PlaceCommand, Pose, Vector3
+from drivers.messages import CommandResult, CuboidEstimate, PlaceCommand, Pose, Vector3
+
+
+class Phase(enum.Enum):
+    MOVING = "moving to spot"
+    PLACING = "placing"
 
 
 class PlaceObject(RobotLeaf):
@@ -24,22 +28,15 @@ class PlaceObject(RobotLeaf):
     ROLE = "manipulator"
     INPUT_PORTS = {
         "robot": robot_port("manipulator"),
-        "spot_position": PortInformation(
-            data_type=Vector3, required=True, description="Spot centre, global frame."
+        "spot_position": input_port(Vector3, description="Spot centre, global frame."),
+        "object": input_port(
+            CuboidEstimate, description="The held object (its height sets the release height)."
         ),
-        "object": PortInformation(
-            data_type=CuboidEstimate,
-            required=True,
-            description="The held object (its height sets the release height).",
-        ),
-        "standoff_m": PortInformation(
-            data_type=float, required=False, default_value=0.35, description="Spot centre to base, metres."
-        ),
+        "standoff_m": input_port(float, 0.35, "Spot centre to base, metres.", bounds=(0.0, 5.0)),
     }
     OUTPUT_PORTS = {}
-    PORT_BOUNDS = {"standoff_m": (0.0, 5.0)}
 
-    def start(self) -> None:
+    def start(self) -> Send:
         self.spot: Vector3 = self.get_input("spot_position")
         here = self.driver.robot_pose()
         standoff = self.get_input("standoff_m")
@@ -57,16 +54,15 @@ class PlaceObject(RobotLeaf):
             )
         except Unreachable as exc:
             raise LeafFailure(f"place refused: {exc}") from None
-        self.send("moving to spot", self.driver.move_base(target))
+        return Send(Phase.MOVING, self.driver.move_base(target))
 
-    def step(self) -> Status:
-        result = self.poll()
-        if result is None:
-            return Status.RUNNING
-        if self.phase == "moving to spot":
-            reached: Pose = result.value
-            T_Ga = frames.invert(frames.matrix_from_pose(reached))
-            target = frames.transform_point(self.spot, T_Ga, f"{self.get_input('robot')}/base")
-            self.send("placing", self.driver.place(PlaceCommand(target=target)))
-            return Status.RUNNING
-        return self.succeed(f"placed at ({self.spot.x_m:.3f}, {self.spot.y_m:.3f}) m")
+    def on_result(self, phase: Phase, result: CommandResult) -> Step:
+        match phase:
+            case Phase.MOVING:
+                reached: Pose = result.value
+                T_Ga = frames.invert(frames.matrix_from_pose(reached))
+                target = frames.transform_point(self.spot, T_Ga, f"{self.get_input('robot')}/base")
+                return Send(Phase.PLACING, self.driver.place(PlaceCommand(target=target)))
+            case Phase.PLACING:
+                return self.succeed(f"placed at ({self.spot.x_m:.3f}, {self.spot.y_m:.3f}) m")
+        raise AssertionError(f"unknown phase {phase}")

@@ -1,18 +1,28 @@
-"""Base class of every leaf that commands a robot.
+"""Base class of every leaf that commands a robot: the base polls, the subclass decides.
 
 Follows py_trees' lifecycle: ``__init__`` offline configuration, ``setup`` resolves the
 driver of the robot named by the ``robot`` port, ``initialise`` starts work, ``update``
 polls and never blocks, ``terminate`` cancels whatever is in flight.
+
+Like Nav2's ``BtActionNode``, a subclass only says what to send and what to do with each
+result: :meth:`RobotLeaf.start` returns the first :class:`Send` (or an outcome),
+:meth:`RobotLeaf.on_result` gets each command's result with the phase it was sent in and
+returns the next :class:`Send` (or an outcome). Multi-step leaves name their phases with an
+``enum.Enum``; the base polls the handle in flight, keeps the feedback ("<activity>: <robot
+feedback>"), turns a failed or cancelled command into FAILURE and cancels on preemption.
 """
 
 from __future__ import annotations
 
+import enum
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from py_trees.common import Status
-from py_trees.ports import BehaviourWithPorts, NoDataAvailable, PortInformation
+from py_trees.ports import BehaviourWithPorts, NoDataAvailable
 
 from behaviours.context import ContextError, LeafContext
+from behaviours.ports import Port
 from drivers.interfaces import CommandHandle
 from drivers.messages import CommandResult, CommandState
 
@@ -21,32 +31,45 @@ class LeafFailure(Exception):
     """Raised inside a leaf's step to end it in FAILURE with this reason."""
 
 
-def robot_port(role: str) -> PortInformation:
-    """Declaration of the ``robot`` input port for a leaf that commands a ``role``."""
-    return PortInformation(
-        data_type=str, required=True, description=f"Name of the {role} robot in the site file."
-    )
+@dataclass(frozen=True)
+class Send:
+    """Make ``handle`` (a command just sent) the one in flight.
+
+    Attributes:
+        phase: the step it belongs to; :meth:`RobotLeaf.on_result` receives it with the result.
+        handle: the command's handle.
+        activity: what the robot is doing, for feedback and failure messages (default: the
+            phase's value).
+        note: feedback until the first poll (default: "<activity>: sent"), e.g. why this was sent.
+    """
+
+    phase: enum.Enum
+    handle: CommandHandle
+    activity: str = ""
+    note: str = ""
+
+
+Step = Send | Status
 
 
 class RobotLeaf(BehaviourWithPorts):
     """A leaf bound to one robot's driver, running one command handle at a time.
 
-    Subclasses set ``ROLE`` and implement :meth:`start` (called from ``initialise``) and
-    :meth:`step` (called from ``update``); both raise :class:`LeafFailure` to fail.
-    ``PORT_BOUNDS`` maps numeric ports to (low, high) inclusive bounds checked when the tree
-    file is validated.
+    Subclasses set ``ROLE``, declare ports with :mod:`behaviours.ports` and implement
+    :meth:`start` and :meth:`on_result`; both raise :class:`LeafFailure` to fail.
     """
 
     ROLE: ClassVar[str]
-    PORT_BOUNDS: ClassVar[dict[str, tuple[float, float]]] = {}
 
     def __init__(self, name: str, *, context: LeafContext, behaviour_class_name: str | None = None) -> None:
         super().__init__(name=name, behaviour_class_name=behaviour_class_name)
         self.context = context
         self.driver: Any = None
         self.handle: CommandHandle | None = None
-        self.phase = ""
+        self.phase: enum.Enum | None = None
+        self.activity = ""
         self.failure_reason = ""
+        self._outcome: Status | None = None
 
     def setup(self, **kwargs: Any) -> None:
         """Resolve the driver of the robot named by the ``robot`` port."""
@@ -56,72 +79,92 @@ class RobotLeaf(BehaviourWithPorts):
             raise RuntimeError(f"{self.name}: {exc}") from None
 
     def initialise(self) -> None:
-        """Start the leaf's first command."""
-        self.handle, self.phase, self.failure_reason = None, "", ""
+        """Start the leaf's first command (or decide at once)."""
+        self.handle, self.phase, self.activity = None, None, ""
+        self.failure_reason, self._outcome = "", None
         try:
-            self.start()
+            step = self.start()
         except (LeafFailure, NoDataAvailable, ContextError) as exc:
             self.failure_reason = str(exc)
+            return
+        if isinstance(step, Send):
+            self._send(step)
+        else:
+            self._outcome = step
 
     def update(self) -> Status:
-        """Poll; never blocks."""
+        """Poll the command in flight and hand a result to the subclass; never blocks."""
         if self.failure_reason:
             return self._fail(self.failure_reason)
+        if self._outcome is not None:
+            return self._outcome
         try:
-            status = self.step()
+            result = self._poll()
+            if result is None:
+                return Status.RUNNING
+            step = self.on_result(self.phase, result)
         except (LeafFailure, NoDataAvailable, ContextError) as exc:
             return self._fail(str(exc))
-        if status is Status.RUNNING and self.handle is not None and not self.feedback_message:
-            self.feedback_message = f"{self.phase}: {self.handle.feedback()}"
-        return status
+        if isinstance(step, Send):
+            self._send(step)
+            return Status.RUNNING
+        return step
 
     def terminate(self, new_status: Status) -> None:
         """Cancel the command in flight when preempted (RUNNING -> INVALID)."""
         if self.handle is not None and not self.handle.state().done:
             self.handle.cancel()
-            self.feedback_message = f"cancelled during {self.phase}"
+            self.feedback_message = f"cancelled during {self.activity}"
         self.handle = None
 
-    # -- for subclasses --------------------------------------------------------------
-    def start(self) -> None:
-        """Begin work (send the first command)."""
-        raise NotImplementedError
-
-    def step(self) -> Status:
-        """Advance work by one tick."""
-        raise NotImplementedError
-
-    def send(self, phase: str, handle: CommandHandle) -> None:
-        """Make ``handle`` the command in flight, labelled ``phase`` in feedback."""
-        self.phase, self.handle = phase, handle
-        self.feedback_message = f"{phase}: sent"
-
-    def poll(self) -> CommandResult | None:
-        """The result of the command in flight once it succeeded, None while it runs.
+    def get_input(self, port_name: str, default: Any = None) -> Any:
+        """The port's value, checked against its declaration (a blackboard key can hold anything).
 
         Raises:
-            LeafFailure: when the command failed or was cancelled by the robot.
+            LeafFailure: the value breaks the port's bounds or choices.
         """
-        assert self.handle is not None, "poll() without a command in flight"
-        state = self.handle.state()
-        if not state.done:
-            self.feedback_message = f"{self.phase}: {self.handle.feedback() or state.value.lower()}"
-            return None
-        result = self.handle.result()
-        self.handle = None
-        if state is not CommandState.SUCCEEDED:
-            raise LeafFailure(f"{self.phase} {state.value.lower()}: {result.reason or 'no reason given'}")
-        return result
+        value = super().get_input(port_name, default)
+        info = self.input_ports()[port_name]
+        if isinstance(info, Port) and (problem := info.problem(value)):
+            raise LeafFailure(f"port '{port_name}'={value!r}: {problem}")
+        return value
+
+    # -- for subclasses --------------------------------------------------------------
+    def start(self) -> Step:
+        """Begin work: the first command to send, or the outcome of an instant leaf."""
+        raise NotImplementedError
+
+    def on_result(self, phase: enum.Enum | None, result: CommandResult) -> Step:
+        """The command sent in ``phase`` succeeded with ``result``: the next command, or the outcome."""
+        raise NotImplementedError
 
     def succeed(self, message: str) -> Status:
         """End in SUCCESS with ``message`` as feedback."""
         self.feedback_message = message
         return Status.SUCCESS
 
-    def running(self, message: str) -> Status:
-        """Stay RUNNING with ``message`` as feedback."""
-        self.feedback_message = message
-        return Status.RUNNING
+    # -- polling ---------------------------------------------------------------------
+    def _send(self, step: Send) -> None:
+        self.phase, self.handle = step.phase, step.handle
+        self.activity = step.activity or str(step.phase.value)
+        self.feedback_message = step.note or f"{self.activity}: sent"
+
+    def _poll(self) -> CommandResult | None:
+        """The result of the command in flight once it succeeded, None while it runs.
+
+        Raises:
+            LeafFailure: when the command failed or was cancelled by the robot.
+        """
+        assert self.handle is not None, "polled without a command in flight"
+        state = self.handle.state()
+        if not state.done:
+            self.feedback_message = f"{self.activity}: {self.handle.feedback() or state.value.lower()}"
+            return None
+        result = self.handle.result()
+        self.handle = None
+        if state is not CommandState.SUCCEEDED:
+            raise LeafFailure(f"{self.activity} {state.value.lower()}: {result.reason or 'no reason given'}")
+        return result
 
     def _fail(self, reason: str) -> Status:
         self.failure_reason = reason

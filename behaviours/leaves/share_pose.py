@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from py_trees.common import Status
-from py_trees.ports import PortInformation
 
-from behaviours.leaves.robot_leaf import RobotLeaf, robot_port
+from behaviours.leaves.robot_leaf import RobotLeaf
+from behaviours.ports import input_port, output_port, robot_port
 from drivers import frames
 from drivers.messages import CuboidEstimate, ObjectObservation
 
@@ -24,34 +24,24 @@ class SharePose(RobotLeaf):
     """Apply p_a = (T_aG)^-1 · T_mG · T_cm · p_c to the observation; output both frames.
 
     ``robot`` names the receiving manipulator, whose localised pose gives T_aG. Instant:
-    succeeds on its first tick.
+    sends nothing and succeeds on its first tick.
     """
 
     ROLE = "manipulator"
     INPUT_PORTS = {
         "robot": robot_port("manipulator"),
-        "observation": PortInformation(
-            data_type=ObjectObservation, required=True, description="Monitor's observation (camera frame)."
-        ),
+        "observation": input_port(ObjectObservation, description="Monitor's observation (camera frame)."),
     }
     OUTPUT_PORTS = {
-        "object": PortInformation(
-            data_type=CuboidEstimate, required=True, description="Object in the manipulator base frame."
-        ),
-        "object_global": PortInformation(
-            data_type=CuboidEstimate, required=True, description="Object in the global frame."
-        ),
+        "object": output_port(CuboidEstimate, "Object in the manipulator base frame."),
+        "object_global": output_port(CuboidEstimate, "Object in the global frame."),
     }
 
-    def start(self) -> None:
-        self.observation: ObjectObservation = self.get_input("observation")
-
-    def step(self) -> Status:
-        obs = self.observation
+    def start(self) -> Status:
+        obs: ObjectObservation = self.get_input("observation")
         T_cm = frames.matrix_from_pose(obs.camera_to_base)
         T_mG = frames.matrix_from_pose(obs.observer_pose)
-        pose_a = self.driver.robot_pose()
-        T_aG = frames.matrix_from_pose(pose_a)
+        T_aG = frames.matrix_from_pose(self.driver.robot_pose())
         in_global = frames.cuboid_from_camera(obs.cuboid, T_mG @ T_cm, obs.observer_pose.frame_id)
         in_base = frames.cuboid_from_camera(
             obs.cuboid, frames.camera_to_manipulator(T_cm, T_mG, T_aG), f"{self.get_input('robot')}/base"

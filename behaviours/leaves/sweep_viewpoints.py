@@ -1,14 +1,18 @@
-"""Step 2: visit views on a circle until one is decided good enough (Algorithm 1, and beyond)."""
+"""Step 2: visit views on a circle until one is decided good enough (Algorithm 1, and beyond).
+
+The search itself is :class:`behaviours.viewpoint.sweep.ViewSweep`; this leaf relays its
+actions to the monitor and its results back, and writes the report and the outputs.
+"""
 
 from __future__ import annotations
 
+import enum
 import math
 
-import numpy as np
 from py_trees.common import Status
-from py_trees.ports import PortInformation
 
-from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
+from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, Send
+from behaviours.ports import input_port, output_port, robot_port
 from behaviours.viewpoint.assessment import (
     COVARIANCES,
     CRITERIA,
@@ -17,21 +21,26 @@ from behaviours.viewpoint.assessment import (
     ViewPolicy,
     assess_view,
 )
-from behaviours.viewpoint.circle_geometry import bearing_rad, merge_batches, summarise_samples, viewpoint_pose
-from behaviours.viewpoint.search_plan import ViewRecord as SearchRecord
-from behaviours.viewpoint.search_plan import best_view, circle_travel_m, plan_view_angles
-from behaviours.viewpoint.shape_samples import DegenerateSamples, canonicalise
-from drivers import frames
-from drivers.messages import Detection, ObjectObservation, ShapeSampleBatch
+from behaviours.viewpoint.shape_samples import DegenerateSamples
+from behaviours.viewpoint.sweep import (
+    NO_VIEW_ACTIONS,
+    STRATEGIES,
+    Assess,
+    Done,
+    MoveTo,
+    Probe,
+    Sample,
+    SweepSettings,
+    ViewSweep,
+)
+from drivers.messages import CommandResult, Detection, ObjectObservation
 
-STRATEGIES = ("sweep", "symmetric")
-NO_VIEW_ACTIONS = ("fail", "best_view")
 
-
-def _port(data_type, default, description):
-    return PortInformation(
-        data_type=data_type, required=False, default_value=default, description=description
-    )
+class Phase(enum.Enum):
+    PROBING = "probing the object's yaw"
+    MOVING = "moving to a view"
+    RETURNING = "moving to the best view"
+    SAMPLING = "sampling"
 
 
 class SweepViewpoints(RobotLeaf):
@@ -51,303 +60,148 @@ class SweepViewpoints(RobotLeaf):
     ROLE = "monitor"
     INPUT_PORTS = {
         "robot": robot_port("monitor"),
-        "target": PortInformation(
-            data_type=Detection, required=True, description="Target detection, centre in the global frame."
+        "target": input_port(Detection, description="Target detection, centre in the global frame."),
+        "radius_m": input_port(float, 1.0, "Camera-to-object distance, metres.", bounds=(0.05, 10.0)),
+        "strategy": input_port(
+            str, "sweep", "'sweep' (the paper) or 'symmetric' (90 deg of distinct views).", choices=STRATEGIES
         ),
-        "radius_m": _port(float, 1.0, "Camera-to-object distance, metres."),
-        "strategy": _port(str, "sweep", "'sweep' (the paper) or 'symmetric' (90 deg of distinct views)."),
-        "step_deg": _port(float, 10.0, "Angle between views, degrees."),
-        "start_deg": _port(float, 0.0, "sweep: first view angle from the initial bearing, degrees."),
-        "span_deg": _port(float, 360.0, "sweep: angular range of views, degrees."),
-        "n_samples": _port(int, 1000, "Samples per view (point rule) or the cap (sequential)."),
-        "threshold": _port(float, 1.0e6, "Criterion threshold (D: cm^-6; A, E: cm^-2)."),
-        "criterion": _port(str, "D", "'D', 'A' or 'E'."),
-        "decision_rule": _port(str, "point", "'point' (the paper) or 'sequential' (decide with confidence)."),
-        "alpha": _port(float, 0.05, "sequential: false-'above' rate."),
-        "beta": _port(float, 0.05, "sequential: false-'below' rate."),
-        "indifference": _port(
-            float, 1.0, "sequential: rates hold outside [threshold/x, threshold*x]; 1 = at the threshold."
+        "step_deg": input_port(float, 10.0, "Angle between views, degrees.", bounds=(0.1, 360.0)),
+        "start_deg": input_port(float, 0.0, "sweep: first view angle from the initial bearing, degrees."),
+        "span_deg": input_port(float, 360.0, "sweep: angular range of views, degrees.", bounds=(0.1, 360.0)),
+        "n_samples": input_port(
+            int, 1000, "Samples per view (point rule) or the cap (sequential).", bounds=(4, 1_000_000)
         ),
-        "covariance": _port(str, "sample", "'sample' or 'mcd' (robust to outliers)."),
-        "canonical": _port(bool, True, "Fold yaws into 90 deg and swap L1/L2 to match before statistics."),
-        "effective_n": _port(bool, True, "Use the effective sample size of correlated frames."),
-        "probe_samples": _port(int, 30, "symmetric: samples taken first to estimate the object's yaw."),
-        "on_no_view": _port(str, "fail", "'fail' or 'best_view' (best effort, threshold_met false)."),
+        "threshold": input_port(
+            float, 1.0e6, "Criterion threshold (D: cm^-6; A, E: cm^-2).", bounds=(0.0, math.inf)
+        ),
+        "criterion": input_port(str, "D", "'D', 'A' or 'E'.", choices=CRITERIA),
+        "decision_rule": input_port(
+            str, "point", "'point' (the paper) or 'sequential' (decide with confidence).", choices=RULES
+        ),
+        "false_above_rate": input_port(
+            float,
+            0.05,
+            "sequential: rate of deciding 'above' at a view below the threshold (alpha).",
+            bounds=(1e-6, 0.5),
+        ),
+        "false_below_rate": input_port(
+            float,
+            0.05,
+            "sequential: rate of deciding 'below' at a view above the threshold (beta).",
+            bounds=(1e-6, 0.5),
+        ),
+        "indifference": input_port(
+            float,
+            1.0,
+            "sequential: rates hold outside [threshold/x, threshold*x]; 1 = at the threshold.",
+            bounds=(1.0, 100.0),
+        ),
+        "covariance": input_port(
+            str, "sample", "'sample' or 'mcd' (robust to outliers).", choices=COVARIANCES
+        ),
+        "canonical": input_port(
+            bool, True, "Fold yaws into 90 deg and swap L1/L2 to match before statistics."
+        ),
+        "effective_n": input_port(bool, True, "Use the effective sample size of correlated frames."),
+        "probe_samples": input_port(
+            int, 30, "symmetric: samples taken first to estimate the object's yaw.", bounds=(4, 100_000)
+        ),
+        "on_no_view": input_port(
+            str, "fail", "'fail' or 'best_view' (best effort, threshold_met false).", choices=NO_VIEW_ACTIONS
+        ),
     }
     OUTPUT_PORTS = {
-        "observation": PortInformation(
-            data_type=ObjectObservation,
-            required=True,
-            description="Cuboid from the chosen view, camera frame.",
-        ),
-        "alpha_deg": PortInformation(
-            data_type=float, required=True, description="Chosen view angle, degrees."
-        ),
-        "threshold_met": PortInformation(
-            data_type=bool, required=True, description="False when the view is a best-effort fallback."
-        ),
-    }
-    PORT_BOUNDS = {
-        "radius_m": (0.05, 10.0),
-        "step_deg": (0.1, 360.0),
-        "span_deg": (0.1, 360.0),
-        "n_samples": (4, 1_000_000),
-        "threshold": (0.0, math.inf),
-        "alpha": (1e-6, 0.5),
-        "beta": (1e-6, 0.5),
-        "indifference": (1.0, 100.0),
-        "probe_samples": (4, 100_000),
-    }
-    PORT_CHOICES = {
-        "strategy": STRATEGIES,
-        "criterion": CRITERIA,
-        "decision_rule": RULES,
-        "covariance": COVARIANCES,
-        "on_no_view": NO_VIEW_ACTIONS,
+        "observation": output_port(ObjectObservation, "Cuboid from the chosen view, camera frame."),
+        "alpha_deg": output_port(float, "Chosen view angle, degrees."),
+        "threshold_met": output_port(bool, "False when the view is a best-effort fallback."),
     }
 
-    def start(self) -> None:
-        self.target: Detection = self.get_input("target")
-        self.radius_m = self.get_input("radius_m")
-        self.strategy = self.get_input("strategy")
-        self.on_no_view = self.get_input("on_no_view")
-        self.policy = ViewPolicy(
+    def start(self) -> Send | Status:
+        policy = ViewPolicy(
             criterion=self.get_input("criterion"),
             threshold=self.get_input("threshold"),
             rule=self.get_input("decision_rule"),
             n_samples=self.get_input("n_samples"),
-            alpha=self.get_input("alpha"),
-            beta=self.get_input("beta"),
+            false_above_rate=self.get_input("false_above_rate"),
+            false_below_rate=self.get_input("false_below_rate"),
             indifference=self.get_input("indifference"),
             covariance=self.get_input("covariance"),
             canonical=self.get_input("canonical"),
             effective_n=self.get_input("effective_n"),
         )
-        problems = self.policy.problems()
-        if self.strategy not in STRATEGIES:
-            problems.append(f"strategy '{self.strategy}' is not one of {', '.join(STRATEGIES)}")
-        if self.on_no_view not in NO_VIEW_ACTIONS:
-            problems.append(f"on_no_view '{self.on_no_view}' is not one of {', '.join(NO_VIEW_ACTIONS)}")
-        if problems:
+        if problems := policy.problems():
             raise LeafFailure("; ".join(problems))
-        self.start_pose = self.driver.robot_pose()
-        self.bearing0 = bearing_rad(self.target.centre, self.start_pose)
-        self.camera_to_base = self.driver.camera_to_base()
-        self.records: list[dict] = []
-        self.assessments: list[tuple[ShapeSampleBatch, ViewAssessment] | None] = []  # None: degenerate view
-        self.bearings: list[float] = []
-        self.visited: list[float] = []
-        self._report()
-        if self.strategy == "symmetric":
-            self.send(
-                "probing the object's yaw",
-                self.driver.collect_shape_samples(self.target.label, self.get_input("probe_samples")),
-            )
-        else:
-            self._plan(object_yaw_rad=0.0)
+        settings = SweepSettings(
+            policy=policy,
+            strategy=self.get_input("strategy"),
+            radius_m=self.get_input("radius_m"),
+            step_deg=self.get_input("step_deg"),
+            start_deg=self.get_input("start_deg"),
+            span_deg=self.get_input("span_deg"),
+            probe_samples=self.get_input("probe_samples"),
+            on_no_view=self.get_input("on_no_view"),
+        )
+        self.sweep = ViewSweep(
+            settings,
+            target=self.get_input("target"),
+            start_pose=self.driver.robot_pose(),
+            camera_to_base=self.driver.camera_to_base(),
+        )
+        return self._relay()
 
-    def step(self) -> Status:
-        result = self.poll()
-        if result is None:
-            return Status.RUNNING
-        if self.phase.startswith("probing"):
-            self._plan(object_yaw_rad=self._yaw_from_probe(result.value))
-            return self.running(
-                f"object yaw {math.degrees(self.object_yaw):.0f} deg; {len(self.bearings)} views planned"
-            )
-        if self.phase.startswith("moving to best"):
-            return self._succeed_with(self.best_index, threshold_met=False)
-        if self.phase.startswith("moving"):
-            self.visited.append(self.bearings[self.view])
-            self.batch = None
-            return self._collect_more()
-        self.batch = merge_batches(self.batch, result.value)
-        alpha = self._alpha_deg(self.view)
+    def on_result(self, phase: Phase, result: CommandResult) -> Send | Status:
+        self.sweep.take_result(result.value)
+        return self._relay()
+
+    def _relay(self) -> Send | Status:
+        """Run the sweep's statistics steps, then send its next robot command or end."""
+        action = self.sweep.next_action()
+        while isinstance(action, Assess):
+            self.sweep.take_assessment(self._assess(action))
+            action = self.sweep.next_action()
+        self._report()
+        match action:
+            case Probe(label=label, n=n):
+                return Send(Phase.PROBING, self.driver.collect_shape_samples(label, n))
+            case MoveTo(best_effort=True):
+                return Send(
+                    Phase.RETURNING,
+                    self.driver.move_base(action.pose),
+                    activity=f"moving to best view {action.alpha_deg:g} deg",
+                    note=action.note,
+                )
+            case MoveTo():
+                return Send(
+                    Phase.MOVING,
+                    self.driver.move_base(action.pose),
+                    activity=f"moving to {action.alpha_deg:g} deg",
+                    note=action.note,
+                )
+            case Sample(label=label, n=n):
+                return Send(
+                    Phase.SAMPLING,
+                    self.driver.collect_shape_samples(label, n),
+                    activity=f"sampling at {action.alpha_deg:g} deg ({action.have} so far)",
+                )
+            case Done(chosen=None):
+                raise LeafFailure(action.message)
+            case Done(chosen=chosen):
+                self._set_output("observation", chosen.observation)
+                self._set_output("alpha_deg", float(chosen.record.alpha_deg))
+                self._set_output("threshold_met", chosen.threshold_met)
+                return self.succeed(action.message)
+        raise AssertionError(f"unknown sweep action {action!r}")
+
+    def _assess(self, request: Assess) -> ViewAssessment | None | DegenerateSamples:
+        """The statistics of one view, as :meth:`ViewSweep.take_assessment` takes them.
+
+        Runs on the tick thread; a worker can take its place (submit here, poll in update).
+        """
         try:
-            verdict = assess_view(self.policy, self.batch.array_m(), np.asarray(self.batch.yaws_rad))
+            return assess_view(request.policy, request.samples_m, request.yaws_rad)
         except DegenerateSamples as exc:
-            # One view whose estimates do not vary says nothing about the others: note it and go on.
-            self._record_degenerate(str(exc))
-            outcome = f"view {alpha:g} deg: degenerate samples ({exc})"
-        else:
-            if verdict is None:
-                return self._collect_more()
-            self._record(verdict)
-            if verdict.above:
-                return self._succeed_with(len(self.assessments) - 1, threshold_met=True)
-            outcome = f"view {alpha:g} deg: {verdict.decision} (D = {verdict.criteria.d_optimality:.3g})"
-        if self.view + 1 < len(self.bearings):
-            self._go_to(self.view + 1)
-            return self.running(outcome + "; next view")
-        return self._no_view_above()
-
-    # -- phases --------------------------------------------------------------------------
-    def _plan(self, object_yaw_rad: float) -> None:
-        self.object_yaw = object_yaw_rad
-        first = self.bearing0 + math.radians(self.get_input("start_deg"))
-        current = (
-            first if self.strategy == "sweep" else bearing_rad(self.target.centre, self.driver.robot_pose())
-        )
-        self.bearings = [
-            float(b)
-            for b in plan_view_angles(
-                self.strategy,
-                object_yaw_rad=object_yaw_rad,
-                current_bearing_rad=current,
-                step_deg=self.get_input("step_deg"),
-                span_deg=self.get_input("span_deg"),
-            )
-        ]
-        self._go_to(0)
-
-    def _yaw_from_probe(self, probe: ShapeSampleBatch) -> float:
-        x, yaws = canonicalise(probe.array_m(), np.asarray(probe.yaws_rad))
-        cuboid = summarise_samples(probe, x, yaws)
-        T_cG = frames.matrix_from_pose(probe.observer_pose) @ frames.matrix_from_pose(self.camera_to_base)
-        yaw = frames.cuboid_from_camera(cuboid, T_cG, probe.observer_pose.frame_id).yaw_rad
-        self.context.report.set("yaw_probe", {"n_samples": len(x), "object_yaw_rad": yaw})
-        return yaw
-
-    def _go_to(self, index: int) -> None:
-        self.view = index
-        pose = viewpoint_pose(
-            self.target.centre,
-            self.bearings[index],
-            radius_m=self.radius_m,
-            camera_forward_m=self.camera_to_base.x_m,
-        )
-        self.send(f"moving to {self._alpha_deg(index):g} deg", self.driver.move_base(pose))
-
-    def _collect_more(self) -> Status:
-        have = 0 if self.batch is None else len(self.batch.samples_m)
-        more = self.policy.next_batch(have)
-        self.send(
-            f"sampling at {self._alpha_deg(self.view):g} deg ({have} so far)",
-            self.driver.collect_shape_samples(self.target.label, more),
-        )
-        return Status.RUNNING
-
-    def _no_view_above(self) -> Status:
-        # visited[i], records[i] and assessments[i] describe the i-th view; degenerate ones have no assessment.
-        usable = [i for i, a in enumerate(self.assessments) if a is not None]
-        if not usable:
-            raise LeafFailure(
-                f"all {len(self.records)} views gave degenerate samples (estimates that do not vary): "
-                "is the camera stream frozen?"
-            )
-        records = [
-            SearchRecord(
-                bearing_rad=self.visited[i],
-                d_lower=self.assessments[i][1].interval.ci_low,
-                d_point=self.assessments[i][1].criteria.d_optimality,
-            )
-            for i in usable
-        ]
-        self.best_index = usable[best_view(records).index]
-        r = self.records[self.best_index]
-        summary = f"no view of {len(self.records)} decided above {self.policy.criterion} >= {self.policy.threshold:.3g}; best lower 95% bound {r['ci95'][0]:.3g} at {r['alpha_deg']:g} deg"
-        if self.on_no_view == "fail":
-            raise LeafFailure(summary)
-        bearing = self.visited[self.best_index]
-        pose = viewpoint_pose(
-            self.target.centre, bearing, radius_m=self.radius_m, camera_forward_m=self.camera_to_base.x_m
-        )
-        self.visited.append(bearing)
-        self.send(f"moving to best view {r['alpha_deg']:g} deg", self.driver.move_base(pose))
-        return self.running(summary + "; returning there (best effort)")
-
-    def _succeed_with(self, index: int, *, threshold_met: bool) -> Status:
-        batch, verdict = self.assessments[index]
-        record = self.records[index]
-        obs = ObjectObservation(
-            cuboid=summarise_samples(batch, verdict.samples_m, verdict.yaws_rad),
-            observer_pose=batch.observer_pose,
-            camera_to_base=self.camera_to_base,
-            n_samples=verdict.n_samples,
-        )
-        self._set_output("observation", obs)
-        self._set_output("alpha_deg", float(record["alpha_deg"]))
-        self._set_output("threshold_met", threshold_met)
-        self.context.report.set(
-            "chosen_viewpoint",
-            {
-                "alpha_deg": record["alpha_deg"],
-                "d_optimality": record["d_optimality"],
-                "ci95": record["ci95"],
-                "threshold_met": threshold_met,
-            },
-        )
-        self._report()
-        kind = "threshold met" if threshold_met else "best effort, threshold not met"
-        return self.succeed(
-            f"view {record['alpha_deg']:g} deg: D = {record['d_optimality']:.3g} cm^-6, 95% CI [{record['ci95'][0]:.3g}, {record['ci95'][1]:.3g}] ({kind})"
-        )
-
-    # -- records ---------------------------------------------------------------------------
-    def _alpha_deg(self, index: int) -> float:
-        return round(math.degrees(self.bearings[index] - self.bearing0) % 360.0, 6) % 360.0
-
-    def _record(self, verdict: ViewAssessment) -> None:
-        c, ci = verdict.criteria, verdict.interval
-        self.assessments.append((self.batch, verdict))
-        self.records.append(
-            {
-                "alpha_deg": self._alpha_deg(self.view),
-                "bearing_deg": math.degrees(self.bearings[self.view]),
-                "n_samples": verdict.n_samples,
-                "d_optimality": c.d_optimality,
-                "log10_d": c.log10_d,
-                "d_bias_corrected": ci.d_bias_corrected,
-                "ci95": [ci.ci_low, ci.ci_high],
-                "n_eff": ci.n_eff,
-                "decision": verdict.decision,
-                "a_optimality": c.a_optimality,
-                "e_optimality": c.e_optimality,
-                "criterion_value": c.value(self.policy.criterion),
-                "above_threshold": verdict.above,
-                # Five-number summaries of the canonical samples, for box plots against ground truth.
-                "dims_percentiles_m": {
-                    name: np.percentile(verdict.samples_m[:, i], [0, 25, 50, 75, 100]).tolist()
-                    for i, name in enumerate(("L1", "L2", "L3"))
-                },
-            }
-        )
-        self._report()
-
-    def _record_degenerate(self, reason: str) -> None:
-        self.assessments.append(None)
-        self.records.append(
-            {
-                "alpha_deg": self._alpha_deg(self.view),
-                "bearing_deg": math.degrees(self.bearings[self.view]),
-                "n_samples": len(self.batch.samples_m),
-                "decision": "degenerate",
-                "reason": reason,
-                "above_threshold": False,
-            }
-        )
-        self._report()
+            return exc
 
     def _report(self) -> None:
-        r = self.context.report
-        r.set("viewpoints", self.records)
-        r.set("viewpoints_visited", len(self.records))
-        approach = 0.0
-        if self.visited:
-            first = viewpoint_pose(
-                self.target.centre,
-                self.visited[0],
-                radius_m=self.radius_m,
-                camera_forward_m=self.camera_to_base.x_m,
-            )
-            approach = math.hypot(first.x_m - self.start_pose.x_m, first.y_m - self.start_pose.y_m)
-        r.set("travel_m", approach + circle_travel_m(self.visited, self.radius_m + self.camera_to_base.x_m))
-        r.set(
-            "view_search",
-            {
-                "strategy": self.strategy,
-                "decision_rule": self.policy.rule,
-                "criterion": self.policy.criterion,
-                "threshold": self.policy.threshold,
-            },
-        )
+        for key, value in self.sweep.report().items():
+            self.context.report.set(key, value)

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
-from py_trees.common import Status
-from py_trees.ports import PortInformation
+import enum
 
-from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, robot_port
+from py_trees.common import Status
+
+from behaviours.leaves.robot_leaf import LeafFailure, RobotLeaf, Send
 from behaviours.placement.placement_check import verify_placement
-from drivers.messages import SpotObservation, Vector3
+from behaviours.ports import input_port, robot_port
+from drivers.messages import CommandResult, SpotObservation, Vector3
+
+
+class Phase(enum.Enum):
+    OBSERVING = "observing spot"
 
 
 class VerifyPlacement(RobotLeaf):
@@ -16,39 +22,28 @@ class VerifyPlacement(RobotLeaf):
     ROLE = "monitor"
     INPUT_PORTS = {
         "robot": robot_port("monitor"),
-        "spot": PortInformation(data_type=str, required=True, description="Spot name."),
-        "spot_position": PortInformation(
-            data_type=Vector3, required=True, description="Spot centre, global frame."
-        ),
-        "label": PortInformation(data_type=str, required=True, description="Label of the placed object."),
-        "tolerance_m": PortInformation(
-            data_type=float,
-            required=False,
-            default_value=0.05,
-            description="Accepted placement error, metres.",
-        ),
+        "spot": input_port(str, description="Spot name.", refers_to="spot"),
+        "spot_position": input_port(Vector3, description="Spot centre, global frame."),
+        "label": input_port(str, description="Label of the placed object."),
+        "tolerance_m": input_port(float, 0.05, "Accepted placement error, metres.", bounds=(0.0, 5.0)),
     }
     OUTPUT_PORTS = {}
-    PORT_BOUNDS = {"tolerance_m": (0.0, 5.0)}
-    SPOT_PORTS = ("spot",)
 
-    def start(self) -> None:
+    def start(self) -> Send:
         self.spot_name = self.get_input("spot")
         self.centre: Vector3 = self.get_input("spot_position")
-        self.label = self.get_input("label")
+        self.object_label = self.get_input("label")
         self.tolerance_m = self.get_input("tolerance_m")
         self.context.report.set("verified", False)
-        self.send(
-            f"observing spot {self.spot_name}",
+        return Send(
+            Phase.OBSERVING,
             self.driver.observe_spot(self.spot_name, self.centre, self.tolerance_m),
+            activity=f"observing spot {self.spot_name}",
         )
 
-    def step(self) -> Status:
-        result = self.poll()
-        if result is None:
-            return Status.RUNNING
+    def on_result(self, phase: Phase, result: CommandResult) -> Status:
         obs: SpotObservation = result.value
-        verdict = verify_placement(self.centre, self.label, obs.objects, tolerance_m=self.tolerance_m)
+        verdict = verify_placement(self.centre, self.object_label, obs.objects, tolerance_m=self.tolerance_m)
         self.context.report.set("verified", verdict.verified)
         self.context.report.set(
             "verification",

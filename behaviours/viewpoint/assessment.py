@@ -40,8 +40,9 @@ class ViewPolicy:
         threshold: value the criterion must reach, in the criterion's unit.
         rule: 'point' or 'sequential'.
         n_samples: samples per view (point) or the cap (sequential).
-        alpha: sequential: bound on deciding "above" when D is below the threshold.
-        beta: sequential: bound on deciding "below" when D is above it.
+        false_above_rate: sequential: bound on deciding "above" when D is below the threshold
+            (the test's alpha).
+        false_below_rate: sequential: bound on deciding "below" when D is above it (beta).
         indifference: sequential: the rates hold for D <= threshold / indifference and
             D >= threshold * indifference; 1 holds them at the threshold itself.
         covariance: 'sample' or 'mcd'.
@@ -53,32 +54,29 @@ class ViewPolicy:
     threshold: float = 1.0e6
     rule: str = "point"
     n_samples: int = 1000
-    alpha: float = 0.05
-    beta: float = 0.05
+    false_above_rate: float = 0.05
+    false_below_rate: float = 0.05
     indifference: float = 1.0
     covariance: str = "sample"
     canonical: bool = True
     effective_n: bool = True
 
     def problems(self) -> list[str]:
-        """What is wrong with this policy (empty when it is usable)."""
-        out = []
-        if self.rule not in RULES:
-            out.append(f"decision_rule '{self.rule}' is not one of {', '.join(RULES)}")
-        if self.criterion not in CRITERIA:
-            out.append(f"criterion '{self.criterion}' is not one of {', '.join(CRITERIA)}")
-        if self.covariance not in COVARIANCES:
-            out.append(f"covariance '{self.covariance}' is not one of {', '.join(COVARIANCES)}")
+        """What is wrong with this combination of settings (empty when it is usable).
+
+        Each setting's own choices are declared on the sweep's ports and checked there; this
+        is the rule between settings.
+        """
         if self.rule == "sequential" and self.criterion != "D":
-            out.append("decision_rule 'sequential' decides on D only: set criterion='D'")
-        return out
+            return ["decision_rule 'sequential' decides on D only: set criterion='D'"]
+        return []
 
     @cached_property
     def sequential(self) -> SequentialDRule:
         return SequentialDRule(
             threshold_d=self.threshold,
-            alpha=self.alpha,
-            beta=self.beta,
+            alpha=self.false_above_rate,
+            beta=self.false_below_rate,
             cap=self.n_samples,
             covariance=self.covariance,
             use_effective_n=self.effective_n,

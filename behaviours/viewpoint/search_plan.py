@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from behaviours.viewpoint.view_record import ViewRecord
+
 _QUARTER = math.pi / 2.0
 _EIGHTH = math.pi / 4.0
 
@@ -131,23 +133,6 @@ def circle_travel_m(angles_rad: Sequence[float], radius_m: float, start_rad: flo
 
 
 @dataclass(frozen=True)
-class ViewRecord:
-    """What was learnt at one view.
-
-    Attributes:
-        bearing_rad: The view's bearing alpha, radians.
-        d_lower: Lower confidence bound of D, cm^-6.
-        d_point: Point estimate of D, cm^-6.
-        accepted: Whether the stopping rule decided ABOVE there.
-    """
-
-    bearing_rad: float
-    d_lower: float
-    d_point: float
-    accepted: bool = False
-
-
-@dataclass(frozen=True)
 class BestView:
     """Where to go after a search: the accepted view, or the fallback.
 
@@ -163,15 +148,20 @@ class BestView:
 
 
 def best_view(records: Sequence[ViewRecord]) -> BestView:
-    """The first accepted view, else the view with the largest lower confidence bound.
+    """The first view decided above, else the view with the largest lower confidence bound of D.
 
     Ranking the fallback by the lower bound (not the point estimate) prefers views whose D
-    is known to be high over views that merely look high from few samples.
+    is known to be high over views that merely look high from few samples. Degenerate views
+    (no D) are never chosen.
+
+    Raises:
+        ValueError: no record, or only degenerate ones.
     """
-    if not records:
-        raise ValueError("no views recorded")
-    for i, r in enumerate(records):
-        if r.accepted:
-            return BestView(i, r, True)
-    i = int(np.argmax([r.d_lower for r in records]))
+    usable = [i for i, r in enumerate(records) if not r.degenerate]
+    if not usable:
+        raise ValueError("no view with a D recorded")
+    for i in usable:
+        if records[i].above:
+            return BestView(i, records[i], True)
+    i = max(usable, key=lambda j: records[j].d_lower)  # the first of equal bounds, like argmax
     return BestView(i, records[i], False)

@@ -2,15 +2,17 @@
 
 **Assumption, verify on hardware.** The opening is taken as linear in the gripper channel
 angle between the ends of :data:`drivers.hardware.arm_link.GRIPPER_LIMITS_RAD`: the upper limit
-(0.262 rad) is fully open at ``max_opening_m`` (0.09 m, the AMIR 740's stated opening) and
-the lower limit (-1.047 rad) is closed (0 m). The real linkage is not linear; a measured
-table can replace this class without changing its callers.
+(0.262 rad) is fully open at ``max_opening_m`` (by default the AMIR 740's stated opening,
+:data:`drivers.amir740_kinematics.GRIPPER_MAX_OPENING_M`) and the lower limit (-1.047 rad) is
+closed (0 m). The real linkage is not linear; a measured table can replace this class without
+changing its callers.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
+from drivers.amir740_kinematics import GRIPPER_MAX_OPENING_M
 from drivers.hardware.arm_link import GRIPPER_LIMITS_RAD
 
 
@@ -26,7 +28,7 @@ class LinearGripper:
 
     open_rad: float = GRIPPER_LIMITS_RAD[1]
     closed_rad: float = GRIPPER_LIMITS_RAD[0]
-    max_opening_m: float = 0.09
+    max_opening_m: float = GRIPPER_MAX_OPENING_M
 
     def __post_init__(self) -> None:
         if self.max_opening_m <= 0.0:

@@ -71,7 +71,7 @@ class LocalManipulatorDriver:
         gripper: Channel angle <-> finger opening; default :class:`LinearGripper` (linear
             between the ends of ``GRIPPER_LIMITS_RAD``: upper = ``max_opening_m`` open,
             lower = 0 m closed).
-        max_opening_m: Widest finger opening, metres (AMIR 740: 0.09).
+        max_opening_m: Widest finger opening, metres (default: the AMIR 740's stated opening).
         approach_distance_m: The pre-grasp stands this far back along the approach, metres.
         retreat_distance_m: After lifting (grasp) or releasing (place) the gripper backs off
             this far along the approach, metres.
@@ -99,7 +99,7 @@ class LocalManipulatorDriver:
         arm: ArmLink,
         arm_mount: Pose,
         gripper: LinearGripper | None = None,
-        max_opening_m: float = 0.09,
+        max_opening_m: float = kin.GRIPPER_MAX_OPENING_M,
         approach_distance_m: float = 0.08,
         retreat_distance_m: float = 0.10,
         lift_m: float = 0.05,

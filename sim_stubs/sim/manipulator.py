@@ -46,7 +46,7 @@ class SimManipulator:
         start: Pose,
         arm_mount: Pose,
         time_scale: float = 10.0,
-        max_opening_m: float = 0.09,
+        max_opening_m: float = kin.GRIPPER_MAX_OPENING_M,
     ) -> None:
         self.name, self.world, self.start = name, world, start
         self.T_base_arm = frames.matrix_from_pose(arm_mount)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drivers import frames
+from drivers.amir740_kinematics import GRIPPER_MAX_OPENING_M
 from drivers.messages import (
     CommandResult,
     CommandState,
@@ -282,7 +283,7 @@ class StubManipulator(_StubRobot):
     object and that object's short edge fits the commanded closing width plus 1 cm.
     """
 
-    GRIPPER_OPENING_M = 0.09
+    GRIPPER_OPENING_M = GRIPPER_MAX_OPENING_M
     failed_grasps = 0
 
     def grasp(self, command: GraspCommand) -> StubHandle:

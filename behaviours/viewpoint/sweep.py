@@ -1,0 +1,369 @@
+"""Step 2's view search as a pure object: it says what to do next and takes the results.
+
+:class:`ViewSweep` is Algorithm 1 and its extensions without a robot: ask
+:meth:`ViewSweep.next_action` for the next action and hand back what came of it.
+
+* :class:`MoveTo`, :class:`Sample`, :class:`Probe`: robot commands; the result goes back
+  through :meth:`ViewSweep.take_result` (the reached pose, or a ``ShapeSampleBatch``).
+* :class:`Assess`: the statistics of one view (``assess_view(request.policy,
+  request.samples_m, request.yaws_rad)``), which may run off the tick thread; its return
+  value, or the ``DegenerateSamples`` it raised, goes back through
+  :meth:`ViewSweep.take_assessment`.
+* :class:`Done`: the search is over; ``chosen`` is the view (None: failed, ``message`` says
+  why).
+
+The action stays the same until its result is taken. Nothing here talks to a driver or to
+py_trees (the ``SweepViewpoints`` leaf relays), so plans, degenerate views and the
+best-view fallback are tested by feeding results in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from behaviours.viewpoint.assessment import ViewAssessment, ViewPolicy
+from behaviours.viewpoint.circle_geometry import bearing_rad, merge_batches, summarise_samples, viewpoint_pose
+from behaviours.viewpoint.search_plan import best_view, circle_travel_m, plan_view_angles
+from behaviours.viewpoint.shape_samples import DegenerateSamples, canonicalise
+from behaviours.viewpoint.view_record import DEGENERATE, ViewRecord, ViewStatistics
+from drivers import frames
+from drivers.messages import Detection, ObjectObservation, Pose, ShapeSampleBatch
+
+STRATEGIES = ("sweep", "symmetric")
+NO_VIEW_ACTIONS = ("fail", "best_view")
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """How views are planned and what happens when none is good enough.
+
+    Attributes:
+        policy: how each view is judged.
+        strategy: 'sweep' (the paper: ``start_deg``, then steps of ``step_deg`` over
+            ``span_deg``) or 'symmetric' (probe the yaw, then the 90 deg of distinct views).
+        radius_m: camera-to-object horizontal distance, metres.
+        step_deg, start_deg, span_deg: the plan's angles, degrees.
+        probe_samples: symmetric: samples taken first to estimate the object's yaw.
+        on_no_view: 'fail', or 'best_view' (go back to the best view, threshold not met).
+    """
+
+    policy: ViewPolicy = field(default_factory=ViewPolicy)
+    strategy: str = "sweep"
+    radius_m: float = 1.0
+    step_deg: float = 10.0
+    start_deg: float = 0.0
+    span_deg: float = 360.0
+    probe_samples: int = 30
+    on_no_view: str = "fail"
+
+
+@dataclass(frozen=True)
+class MoveTo:
+    """Drive the monitor's base to ``pose`` (global frame), the view at ``alpha_deg``.
+
+    ``best_effort``: the return to the best view after none was decided above. ``note``
+    says what led here (the last view's verdict, the plan), for feedback.
+    """
+
+    pose: Pose
+    alpha_deg: float
+    best_effort: bool = False
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Sample:
+    """Collect ``n`` shape samples of ``label`` at the view ``alpha_deg`` (``have`` so far)."""
+
+    label: str
+    n: int
+    alpha_deg: float
+    have: int
+
+
+@dataclass(frozen=True)
+class Probe:
+    """Collect ``n`` shape samples of ``label`` where the monitor stands, to estimate its yaw."""
+
+    label: str
+    n: int
+
+
+@dataclass(frozen=True)
+class Assess:
+    """Judge the samples at the view ``alpha_deg``: ``assess_view(policy, samples_m, yaws_rad)``.
+
+    ``samples_m`` is (n, 3) metres, ``yaws_rad`` (n,) radians, in capture order.
+    """
+
+    policy: ViewPolicy
+    samples_m: np.ndarray
+    yaws_rad: np.ndarray
+    alpha_deg: float
+
+
+@dataclass(frozen=True)
+class ChosenView:
+    """The view the search ends at: its record, the observation from it, and whether it passed."""
+
+    record: ViewRecord
+    observation: ObjectObservation
+    threshold_met: bool
+
+
+@dataclass(frozen=True)
+class Done:
+    """The search is over: ``chosen`` is the view, None when it failed; ``message`` says so."""
+
+    message: str
+    chosen: ChosenView | None = None
+
+
+Action = MoveTo | Sample | Probe | Assess | Done
+
+
+@dataclass
+class _Visit:
+    """One view reached: its samples so far, then its verdict and record."""
+
+    bearing_rad: float
+    batch: ShapeSampleBatch | None = None
+    verdict: ViewAssessment | None = None
+    record: ViewRecord | None = None
+
+
+class ViewSweep:
+    """The search for a view whose shape estimates are good enough (see the module docstring).
+
+    Args:
+        settings: plan and fallback.
+        target: the target, centre in the global frame.
+        start_pose: the monitor's base pose when the search starts, global frame; its bearing
+            from the target is view angle 0.
+        camera_to_base: the monitor's camera pose in its base frame (T_cm).
+    """
+
+    def __init__(
+        self, settings: SweepSettings, *, target: Detection, start_pose: Pose, camera_to_base: Pose
+    ) -> None:
+        self.settings, self.policy = settings, settings.policy
+        self.target, self.start_pose, self.camera_to_base = target, start_pose, camera_to_base
+        self.bearing0 = bearing_rad(target.centre, start_pose)
+        self.bearings: list[float] = []  # the plan
+        self.visits: list[_Visit] = []
+        self.path: list[float] = []  # bearings arrived at, in order (the return to the best view too)
+        self.object_yaw_rad: float | None = None
+        self.yaw_probe: dict[str, Any] | None = None
+        self.chosen: ChosenView | None = None
+        self._best: _Visit | None = None  # where a best-effort search returns to
+        self._index = -1  # plan index of the view in progress
+        self._action: Action
+        if settings.strategy == "symmetric":
+            self._action = Probe(target.label, settings.probe_samples)
+        else:
+            self._plan(0.0, current_bearing_rad=self.bearing0 + math.radians(settings.start_deg))
+            self._action = self._go_to(0, note="")
+
+    # -- the interface ---------------------------------------------------------------------
+    def next_action(self) -> Action:
+        """What to do now; the same action until its result is taken."""
+        return self._action
+
+    def take_result(self, value: Any) -> None:
+        """The result of the current robot action: the reached pose, or a ``ShapeSampleBatch``.
+
+        Raises:
+            TypeError: the current action is not a robot command.
+        """
+        action = self._action
+        if isinstance(action, Probe):
+            yaw = self._yaw_from_probe(value)
+            # The plan starts from where the monitor stood while probing.
+            self._plan(yaw, current_bearing_rad=bearing_rad(self.target.centre, value.observer_pose))
+            note = f"object yaw {math.degrees(yaw):.0f} deg; {len(self.bearings)} views planned"
+            self._action = self._go_to(0, note=note)
+        elif isinstance(action, MoveTo):
+            if action.best_effort:
+                self.path.append(self._best.bearing_rad)
+                self._finish(self._best, threshold_met=False)
+            else:
+                self.path.append(self.bearings[self._index])
+                self.visits.append(_Visit(self.bearings[self._index]))
+                self._action = self._sample()
+        elif isinstance(action, Sample):
+            visit = self.visits[-1]
+            visit.batch = merge_batches(visit.batch, value)
+            self._action = Assess(
+                self.policy, visit.batch.array_m(), np.asarray(visit.batch.yaws_rad), action.alpha_deg
+            )
+        else:
+            raise TypeError(f"take_result() while the action is {type(action).__name__}")
+
+    def take_assessment(self, result: ViewAssessment | None | Exception) -> None:
+        """The outcome of :class:`Assess`: a verdict, None (collect more) or ``DegenerateSamples``.
+
+        Raises:
+            TypeError: the current action is not :class:`Assess`.
+            Exception: ``result`` itself when it is an exception other than ``DegenerateSamples``.
+        """
+        if not isinstance(self._action, Assess):
+            raise TypeError(f"take_assessment() while the action is {type(self._action).__name__}")
+        if isinstance(result, Exception) and not isinstance(result, DegenerateSamples):
+            raise result
+        if result is None:
+            self._action = self._sample()
+            return
+        visit, alpha = self.visits[-1], self._alpha_deg(self.visits[-1].bearing_rad)
+        base = dict(alpha_deg=alpha, bearing_rad=visit.bearing_rad)
+        if isinstance(result, DegenerateSamples):
+            # One view whose estimates do not vary says nothing about the others: note it and go on.
+            n = len(visit.batch.samples_m)
+            visit.record = ViewRecord(**base, n_samples=n, decision=DEGENERATE, reason=str(result))
+            outcome = f"view {alpha:g} deg: degenerate samples ({result})"
+        else:
+            visit.verdict = result
+            visit.record = ViewRecord(
+                **base,
+                n_samples=result.n_samples,
+                decision=result.decision,
+                stats=ViewStatistics.from_assessment(result, self.policy.criterion),
+            )
+            if result.above:
+                self._finish(visit, threshold_met=True)
+                return
+            outcome = f"view {alpha:g} deg: {result.decision} (D = {result.criteria.d_optimality:.3g})"
+        if self._index + 1 < len(self.bearings):
+            self._action = self._go_to(self._index + 1, note=outcome + "; next view")
+        else:
+            self._action = self._no_view_above()
+
+    # -- what the search has learnt ---------------------------------------------------------
+    @property
+    def records(self) -> list[ViewRecord]:
+        """Records of the views judged so far, in visiting order."""
+        return [v.record for v in self.visits if v.record is not None]
+
+    def travel_m(self) -> float:
+        """Base travel so far: the approach to the first view, then along the circle, metres."""
+        if not self.path:
+            return 0.0
+        first = self._pose(self.path[0])
+        approach = math.hypot(first.x_m - self.start_pose.x_m, first.y_m - self.start_pose.y_m)
+        return approach + circle_travel_m(self.path, self.settings.radius_m + self.camera_to_base.x_m)
+
+    def report(self) -> dict[str, Any]:
+        """The run-report sections the search owns, as plain JSON data."""
+        out: dict[str, Any] = {
+            "viewpoints": [r.to_json() for r in self.records],
+            "viewpoints_visited": len(self.records),
+            "travel_m": self.travel_m(),
+            "view_search": {
+                "strategy": self.settings.strategy,
+                "decision_rule": self.policy.rule,
+                "criterion": self.policy.criterion,
+                "threshold": self.policy.threshold,
+            },
+        }
+        if self.yaw_probe is not None:
+            out["yaw_probe"] = self.yaw_probe
+        if self.chosen is not None:
+            r = self.chosen.record
+            out["chosen_viewpoint"] = {
+                "alpha_deg": r.alpha_deg,
+                "d_optimality": r.d_optimality,
+                "ci95": list(r.stats.ci95),
+                "threshold_met": self.chosen.threshold_met,
+            }
+        return out
+
+    # -- steps --------------------------------------------------------------------------------
+    def _plan(self, object_yaw_rad: float, *, current_bearing_rad: float) -> None:
+        s = self.settings
+        self.object_yaw_rad = object_yaw_rad
+        self.bearings = [
+            float(b)
+            for b in plan_view_angles(
+                s.strategy,
+                object_yaw_rad=object_yaw_rad,
+                current_bearing_rad=current_bearing_rad,
+                step_deg=s.step_deg,
+                span_deg=s.span_deg,
+            )
+        ]
+
+    def _yaw_from_probe(self, probe: ShapeSampleBatch) -> float:
+        x, yaws = canonicalise(probe.array_m(), np.asarray(probe.yaws_rad))
+        cuboid = summarise_samples(probe, x, yaws)
+        T_cG = frames.matrix_from_pose(probe.observer_pose) @ frames.matrix_from_pose(self.camera_to_base)
+        yaw = frames.cuboid_from_camera(cuboid, T_cG, probe.observer_pose.frame_id).yaw_rad
+        self.yaw_probe = {"n_samples": len(x), "object_yaw_rad": yaw}
+        return yaw
+
+    def _go_to(self, index: int, *, note: str) -> MoveTo:
+        self._index = index
+        bearing = self.bearings[index]
+        return MoveTo(self._pose(bearing), self._alpha_deg(bearing), note=note)
+
+    def _sample(self) -> Sample:
+        visit = self.visits[-1]
+        have = 0 if visit.batch is None else len(visit.batch.samples_m)
+        return Sample(
+            self.target.label, self.policy.next_batch(have), self._alpha_deg(visit.bearing_rad), have
+        )
+
+    def _no_view_above(self) -> Action:
+        records = self.records
+        try:
+            best = best_view(records)
+        except ValueError:
+            return Done(
+                f"all {len(records)} views gave degenerate samples (estimates that do not vary): "
+                "is the camera stream frozen?"
+            )
+        self._best = next(v for v in self.visits if v.record is best.record)
+        r = best.record
+        summary = (
+            f"no view of {len(records)} decided above {self.policy.criterion} >= "
+            f"{self.policy.threshold:.3g}; best lower 95% bound {r.d_lower:.3g} at {r.alpha_deg:g} deg"
+        )
+        if self.settings.on_no_view == "fail":
+            return Done(summary)
+        return MoveTo(
+            self._pose(r.bearing_rad),
+            r.alpha_deg,
+            best_effort=True,
+            note=summary + "; returning there (best effort)",
+        )
+
+    def _finish(self, visit: _Visit, *, threshold_met: bool) -> None:
+        batch, verdict, record = visit.batch, visit.verdict, visit.record
+        observation = ObjectObservation(
+            cuboid=summarise_samples(batch, verdict.samples_m, verdict.yaws_rad),
+            observer_pose=batch.observer_pose,
+            camera_to_base=self.camera_to_base,
+            n_samples=verdict.n_samples,
+        )
+        self.chosen = ChosenView(record, observation, threshold_met)
+        lo, hi = record.stats.ci95
+        kind = "threshold met" if threshold_met else "best effort, threshold not met"
+        self._action = Done(
+            f"view {record.alpha_deg:g} deg: D = {record.d_optimality:.3g} cm^-6, "
+            f"95% CI [{lo:.3g}, {hi:.3g}] ({kind})",
+            self.chosen,
+        )
+
+    # -- geometry -----------------------------------------------------------------------------
+    def _alpha_deg(self, bearing: float) -> float:
+        return round(math.degrees(bearing - self.bearing0) % 360.0, 6) % 360.0
+
+    def _pose(self, bearing: float) -> Pose:
+        return viewpoint_pose(
+            self.target.centre,
+            bearing,
+            radius_m=self.settings.radius_m,
+            camera_forward_m=self.camera_to_base.x_m,
+        )

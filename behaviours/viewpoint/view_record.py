@@ -1,0 +1,172 @@
+"""What was learnt at one view of the search, and its form in ``report.json`` (pure).
+
+A view whose samples did not vary (:class:`behaviours.viewpoint.shape_samples.DegenerateSamples`)
+has no statistics: it is recorded with ``decision == 'degenerate'`` and a reason, and
+:attr:`ViewRecord.degenerate` is how every reader (sweep, printer, plots, calibration) tells.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from behaviours.viewpoint.assessment import ViewAssessment
+
+DEGENERATE = "degenerate"
+DIMENSIONS = ("L1", "L2", "L3")
+
+
+@dataclass(frozen=True)
+class ViewStatistics:
+    """What the samples at one view said.
+
+    Attributes:
+        d_optimality: point estimate of D, cm^-6.
+        log10_d: log10 of ``d_optimality``.
+        ci95: exact 95 % interval of D, cm^-6 (a one-sided bound has high = inf).
+        d_bias_corrected: bias-corrected estimate of D, cm^-6.
+        n_eff: sample size used in the interval (effective, for correlated frames).
+        a_optimality, e_optimality: the A and E criteria, cm^-2.
+        criterion_value: the value of the policy's criterion, in its unit.
+        dims_percentiles_m: five-number summary (min, q1, median, q3, max) of each canonical
+            dimension L1, L2, L3, metres; for box plots against ground truth.
+    """
+
+    d_optimality: float
+    log10_d: float
+    ci95: tuple[float, float]
+    d_bias_corrected: float | None = None
+    n_eff: float | None = None
+    a_optimality: float | None = None
+    e_optimality: float | None = None
+    criterion_value: float | None = None
+    dims_percentiles_m: dict[str, list[float]] | None = None
+
+    @classmethod
+    def from_assessment(cls, verdict: ViewAssessment, criterion: str) -> ViewStatistics:
+        c, ci = verdict.criteria, verdict.interval
+        return cls(
+            d_optimality=c.d_optimality,
+            log10_d=c.log10_d,
+            ci95=(ci.ci_low, ci.ci_high),
+            d_bias_corrected=ci.d_bias_corrected,
+            n_eff=ci.n_eff,
+            a_optimality=c.a_optimality,
+            e_optimality=c.e_optimality,
+            criterion_value=c.value(criterion),
+            dims_percentiles_m={
+                name: np.percentile(verdict.samples_m[:, i], [0, 25, 50, 75, 100]).tolist()
+                for i, name in enumerate(DIMENSIONS)
+            },
+        )
+
+
+@dataclass(frozen=True)
+class ViewRecord:
+    """One visited view.
+
+    Attributes:
+        alpha_deg: view angle from the bearing at which the monitor first saw the target,
+            degrees in [0, 360).
+        bearing_rad: direction from the object centre to the camera, global frame, radians.
+        n_samples: samples used (at a degenerate view: collected).
+        decision: 'above', 'below', 'undecided' or 'degenerate'.
+        stats: the samples' statistics; None exactly when the view is degenerate.
+        reason: why a degenerate view has no statistics.
+    """
+
+    alpha_deg: float
+    bearing_rad: float
+    n_samples: int
+    decision: str
+    stats: ViewStatistics | None = None
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        if (self.stats is None) != (self.decision == DEGENERATE):
+            raise ValueError(f"decision '{self.decision}' with stats={self.stats is not None}")
+
+    @property
+    def degenerate(self) -> bool:
+        """The samples did not vary, so the view has no D."""
+        return self.stats is None
+
+    @property
+    def above(self) -> bool:
+        """Decided above the threshold (the search accepts this view)."""
+        return self.decision == "above"
+
+    @property
+    def d_lower(self) -> float:
+        """Lower confidence bound of D (cm^-6); views are ranked by it when none is above."""
+        return self._stats.ci95[0]
+
+    @property
+    def d_optimality(self) -> float:
+        """Point estimate of D, cm^-6."""
+        return self._stats.d_optimality
+
+    @property
+    def _stats(self) -> ViewStatistics:
+        if self.stats is None:
+            raise ValueError(f"view {self.alpha_deg:g} deg is degenerate: {self.reason}")
+        return self.stats
+
+    def to_json(self) -> dict[str, Any]:
+        """The record as a ``report.json`` entry (keys as other tools read them)."""
+        head = {
+            "alpha_deg": self.alpha_deg,
+            "bearing_deg": math.degrees(self.bearing_rad),
+            "n_samples": self.n_samples,
+        }
+        s = self.stats
+        if s is None:
+            return {**head, "decision": self.decision, "reason": self.reason, "above_threshold": False}
+        return {
+            **head,
+            "d_optimality": s.d_optimality,
+            "log10_d": s.log10_d,
+            "d_bias_corrected": s.d_bias_corrected,
+            "ci95": list(s.ci95),
+            "n_eff": s.n_eff,
+            "decision": self.decision,
+            "a_optimality": s.a_optimality,
+            "e_optimality": s.e_optimality,
+            "criterion_value": s.criterion_value,
+            "above_threshold": self.above,
+            "dims_percentiles_m": s.dims_percentiles_m,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> ViewRecord:
+        """Read a ``report.json`` entry written by :meth:`to_json`.
+
+        Raises:
+            KeyError: an entry without ``alpha_deg``, ``n_samples`` or ``decision`` (or, when
+                not degenerate, without ``d_optimality`` and ``ci95``).
+        """
+        decision = data["decision"]
+        stats = None
+        if decision != DEGENERATE:
+            stats = ViewStatistics(
+                d_optimality=float(data["d_optimality"]),
+                log10_d=float(data.get("log10_d", math.log10(data["d_optimality"]))),
+                ci95=(float(data["ci95"][0]), float(data["ci95"][1])),
+                d_bias_corrected=data.get("d_bias_corrected"),
+                n_eff=data.get("n_eff"),
+                a_optimality=data.get("a_optimality"),
+                e_optimality=data.get("e_optimality"),
+                criterion_value=data.get("criterion_value"),
+                dims_percentiles_m=data.get("dims_percentiles_m"),
+            )
+        return cls(
+            alpha_deg=float(data["alpha_deg"]),
+            bearing_rad=math.radians(float(data.get("bearing_deg", math.nan))),
+            n_samples=int(data["n_samples"]),
+            decision=decision,
+            stats=stats,
+            reason=data.get("reason", ""),
+        )

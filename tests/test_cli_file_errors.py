@@ -79,6 +79,18 @@ def test_out_of_range_value_names_the_bounds(tmp_path, capsys):
     assert "port 'radius_m'=-1: expected a value in [0.05, 10]" in err
 
 
+def test_value_outside_the_choices_names_them(tmp_path, capsys):
+    path = _tree(
+        tmp_path,
+        '      <SweepViewpoints robot="monitor" target="{t}" strategy="spiral" observation="{o}" alpha_deg="{a}"/>',
+    )
+    code, err = _validate(capsys, path)
+    assert code == 2
+    assert (
+        f"{path}:line 4: <SweepViewpoints> port 'strategy'='spiral': expected one of sweep, symmetric" in err
+    )
+
+
 def test_unknown_port_lists_the_leafs_ports(tmp_path, capsys):
     path = _tree(
         tmp_path, '      <DetectTarget robot="monitor" label="bottle" colour="red" target="{target}"/>'

@@ -1,0 +1,40 @@
+"""DetectTarget: the best detection of a label, its centre taken to the global frame."""
+
+import pytest
+from py_trees.common import Status
+
+from behaviours.leaves import DetectTarget
+from sim_stubs.stub.world import StubDelays, paper_lab_scenario
+
+
+def test_outputs_the_detection_with_its_centre_in_the_global_frame(leaf_on_stub):
+    t = leaf_on_stub(DetectTarget, {"robot": "monitor", "label": "bottle"})
+    assert t.run() is Status.SUCCESS
+    target = t.output("target")
+    assert target.label == "bottle" and target.centre.frame_id == "map"
+    assert [target.centre.x_m, target.centre.y_m, target.centre.z_m] == pytest.approx([0.0, 1.5, 0.3525])
+
+
+def test_reports_the_target_and_its_global_centre(leaf_on_stub):
+    t = leaf_on_stub(DetectTarget, {"robot": "monitor", "label": "bottle"})
+    t.run()
+    assert t.report["target"]["label"] == "bottle" and t.report["target"]["score"] == 0.9
+    assert t.report["target"]["centre_global_m"] == pytest.approx([0.0, 1.5, 0.3525])
+
+
+def test_fails_naming_what_it_saw_when_no_detection_reaches_min_score(leaf_on_stub):
+    t = leaf_on_stub(DetectTarget, {"robot": "monitor", "label": "bottle", "min_score": 0.95})
+    assert t.run() is Status.FAILURE
+    # The monitor sees both bottles of the lab (the target and the one on spot A).
+    assert t.feedback == "no 'bottle' with score >= 0.95; saw bottle (0.90), bottle (0.90)"
+
+
+def test_stays_running_with_the_robots_progress_until_the_detection_arrives(leaf_on_stub):
+    t = leaf_on_stub(
+        DetectTarget,
+        {"robot": "monitor", "label": "bottle"},
+        scenario=paper_lab_scenario(delays=StubDelays(detect=3)),
+    )
+    assert t.tick() is Status.RUNNING and t.feedback == "detecting: detect 1/3"
+    assert t.tick() is Status.RUNNING and t.feedback == "detecting: detect 2/3"
+    assert t.tick() is Status.SUCCESS

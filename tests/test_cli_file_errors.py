@@ -1,10 +1,17 @@
-"""Every malformed tree or site file exits 2 with one line naming the file, the place and what was expected."""
+"""A malformed tree or site file exits 2 with one line naming the file, the place and what was expected."""
 
 import subprocess
 import sys
 import textwrap
 
 from orchestrator.cli import main
+
+
+def _sweep(attrs: str) -> str:
+    """A SweepViewpoints element with its required ports wired and ``attrs`` added."""
+    wired = 'robot="monitor" target="{t}" observation="{o}" alpha_deg="{a}"'
+    return f"      <SweepViewpoints {wired} {attrs}/>"
+
 
 GOOD_LEAVES = """\
       <DetectTarget robot="monitor" label="bottle" target="{target}"/>
@@ -62,7 +69,7 @@ def test_missing_required_port_names_the_port(tmp_path, capsys):
 def test_wrong_type_names_the_port_and_the_expected_type(tmp_path, capsys):
     path = _tree(
         tmp_path,
-        '      <SweepViewpoints robot="monitor" target="{t}" n_samples="many" observation="{o}" alpha_deg="{a}"/>',
+        _sweep('n_samples="many"'),
     )
     code, err = _validate(capsys, path)
     assert code == 2
@@ -72,23 +79,11 @@ def test_wrong_type_names_the_port_and_the_expected_type(tmp_path, capsys):
 def test_out_of_range_value_names_the_bounds(tmp_path, capsys):
     path = _tree(
         tmp_path,
-        '      <SweepViewpoints robot="monitor" target="{t}" radius_m="-1" observation="{o}" alpha_deg="{a}"/>',
+        _sweep('radius_m="-1"'),
     )
     code, err = _validate(capsys, path)
     assert code == 2
     assert "port 'radius_m'=-1: expected a value in [0.05, 10]" in err
-
-
-def test_value_outside_the_choices_names_them(tmp_path, capsys):
-    path = _tree(
-        tmp_path,
-        '      <SweepViewpoints robot="monitor" target="{t}" strategy="spiral" observation="{o}" alpha_deg="{a}"/>',
-    )
-    code, err = _validate(capsys, path)
-    assert code == 2
-    assert (
-        f"{path}:line 4: <SweepViewpoints> port 'strategy'='spiral': expected one of sweep, symmetric" in err
-    )
 
 
 def test_unknown_port_lists_the_leafs_ports(tmp_path, capsys):
@@ -129,7 +124,8 @@ def test_unknown_spot_names_the_sites_spots(tmp_path, capsys):
 def test_missing_main_tree_is_named(tmp_path, capsys):
     path = tmp_path / "t.xml"
     path.write_text(
-        '<root main_tree_to_execute="Nope">\n  <BehaviorTree ID="Main"><Sequence><DetectTarget robot="monitor" label="b" target="{t}"/></Sequence></BehaviorTree>\n</root>\n'
+        '<root main_tree_to_execute="Nope">\n  <BehaviorTree ID="Main"><Sequence>'
+        '<DetectTarget robot="monitor" label="b" target="{t}"/></Sequence></BehaviorTree>\n</root>\n'
     )
     code, err = _validate(capsys, path)
     assert code == 2
@@ -230,7 +226,7 @@ def test_sim_run_of_a_malformed_tree_exits_2_before_starting_anything(tmp_path, 
 def test_unknown_choice_lists_the_allowed_values(tmp_path, capsys):
     path = _tree(
         tmp_path,
-        '      <SweepViewpoints robot="monitor" target="{t}" strategy="zigzag" observation="{o}" alpha_deg="{a}"/>',
+        _sweep('strategy="zigzag"'),
     )
     code, err = _validate(capsys, path)
     assert code == 2

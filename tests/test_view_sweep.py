@@ -207,7 +207,7 @@ def test_a_degenerate_view_is_never_the_best_effort_view():
 
 
 def test_symmetric_search_probes_the_yaw_first_where_the_monitor_stands():
-    assert sweep(strategy="symmetric", probe_samples=30).next_action() == Probe(label="box", n=30)
+    assert sweep(strategy="symmetric", probe_samples=12).next_action() == Probe(label="box", n=12)
 
 
 def test_symmetric_search_plans_the_90_degrees_of_distinct_views_from_the_probed_yaw():

@@ -21,8 +21,9 @@ dimensions) and everything between the rendered frames and the gripper is produc
     The monitor samples at the view; the samples are summarised as SweepViewpoints does and
     put in the global frame as SharePose does; the GraspShortEdge leaf itself is ticked on the
     simulated manipulator: it plans the short-edge grasp and the arm's base pose, drives there
-    and grasps through the firmware stand-ins. Success: the world says the manipulator holds the box (the world
-    checks the fingers against the TRUE box). Centre error = estimate - truth, global frame.
+    and grasps through the firmware stand-ins. Success: the world says the manipulator holds the
+    box (the world checks the fingers against the TRUE box). Centre error = estimate - truth,
+    global frame.
 (c) A table of both views beside the paper's numbers.
 
 Units: SI in code; centimetres (and cm^-6 for D) in printed output only.
@@ -125,7 +126,7 @@ class Lab:
         time_scale: float,
         localisation_sigma_m: float = LOCALISATION_SIGMA_M,
     ) -> SimMonitor:
-        """A fresh simulated monitor at its start pose (render noise and localisation error seeded by ``seed``)."""
+        """A fresh simulated monitor at its start pose (render noise and localisation error from ``seed``)."""
         p = self.site.robots[MONITOR].perception
         return SimMonitor(
             name=MONITOR,
@@ -495,8 +496,10 @@ def _profile_line(lab: Lab, v: ViewSample) -> str:
     )
     dims = np.array([e.length_m, e.width_m, e.height_m]) * CM
     return (
-        f"  profile alpha {v.alpha_deg:5.0f} deg: D {v.assessment.criteria.d_optimality:9.3g} cm^-6, fitted {v.detected_fraction * 100:5.1f} % of frames, "
-        f"centre err ({err[0]:+.2f}, {err[1]:+.2f}, {err[2]:+.2f}) cm, dims {dims[0]:.2f} x {dims[1]:.2f} x {dims[2]:.2f} cm, "
+        f"  profile alpha {v.alpha_deg:5.0f} deg: D {v.assessment.criteria.d_optimality:9.3g} cm^-6, "
+        f"fitted {v.detected_fraction * 100:5.1f} % of frames, "
+        f"centre err ({err[0]:+.2f}, {err[1]:+.2f}, {err[2]:+.2f}) cm, "
+        f"dims {dims[0]:.2f} x {dims[1]:.2f} x {dims[2]:.2f} cm, "
         f"yaw err {math.degrees(yaw_error_rad(e, lab.truth)):+.1f} deg"
     )
 
@@ -512,8 +515,10 @@ def _trial_line(lab: Lab, label: str, alpha: float, k: int, t: Trial) -> str:
         else f", tool off-centre across fingers {g.closing_offset_m * CM:+.2f} cm"
     )
     return (
-        f"  {label:6s} alpha {alpha:5.0f} trial {k}: D {t.view.assessment.criteria.d_optimality:9.3g}, err ({err[0] * CM:+.2f}, {err[1] * CM:+.2f}, {err[2] * CM:+.2f}) cm, "
-        f"yaw err {math.degrees(yaw_error_rad(t.view.estimate, lab.truth)):+.1f} deg -> {'HELD' if g and g.success else 'missed'}{off}"
+        f"  {label:6s} alpha {alpha:5.0f} trial {k}: D {t.view.assessment.criteria.d_optimality:9.3g}, "
+        f"err ({err[0] * CM:+.2f}, {err[1] * CM:+.2f}, {err[2] * CM:+.2f}) cm, "
+        f"yaw err {math.degrees(yaw_error_rad(t.view.estimate, lab.truth)):+.1f} deg -> "
+        f"{'HELD' if g and g.success else 'missed'}{off}"
         + ("" if g is None or g.success else f" [{g.reason[:90]}]")
     )
 
@@ -524,10 +529,14 @@ def print_report(
     t = lab.truth
     print()
     print(
-        f"Grasp by view: '{TARGET}' {t.length_m * CM:.1f} x {t.width_m * CM:.1f} x {t.height_m * CM:.1f} cm at "
-        f"({t.x_m:.2f}, {t.y_m:.2f}) m, yaw {math.degrees(t.yaw_rad):.1f} deg; camera {RADIUS_M:.1f} m from the box; "
-        f"{args.samples} samples per view; seed {args.seed}; monitor localisation sigma {args.localisation_sigma * CM:.1f} cm; "
-        f"detector {lab.site.robots[MONITOR].perception.detector}, cuboid method {lab.site.robots[MONITOR].perception.cuboid_method}"
+        f"Grasp by view: '{TARGET}' "
+        f"{t.length_m * CM:.1f} x {t.width_m * CM:.1f} x {t.height_m * CM:.1f} cm at "
+        f"({t.x_m:.2f}, {t.y_m:.2f}) m, yaw {math.degrees(t.yaw_rad):.1f} deg; "
+        f"camera {RADIUS_M:.1f} m from the box; "
+        f"{args.samples} samples per view; seed {args.seed}; "
+        f"monitor localisation sigma {args.localisation_sigma * CM:.1f} cm; "
+        f"detector {lab.site.robots[MONITOR].perception.detector}, "
+        f"cuboid method {lab.site.robots[MONITOR].perception.cuboid_method}"
     )
     ok = [v for v in profile if v.assessment is not None]
     print(
@@ -541,33 +550,43 @@ def print_report(
         rc, pc = spearmanr(d, centre)
         ry, py = spearmanr(d, yaw)
         print(
-            f"Across the profile's views, Spearman rank correlation of D with |horizontal centre error| {rc:+.2f} (p {pc:.2f}), "
+            "Across the profile's views, Spearman rank correlation of D with |horizontal centre error| "
+            f"{rc:+.2f} (p {pc:.2f}), "
             f"with |yaw error| {ry:+.2f} (p {py:.2f}); the paper's claim predicts both negative"
         )
     print()
-    hdr = f"{'':22s} {'alpha':>6s} {'D (cm^-6)':>11s} {'success':>8s} {'|err| X/Y/Z (cm)':>20s} {'bias X/Y/Z (cm)':>21s} {'dims L1xL2xL3 (cm)':>20s} {'|yaw err|':>9s}"
+    hdr = (
+        f"{'':22s} {'alpha':>6s} {'D (cm^-6)':>11s} {'success':>8s} {'|err| X/Y/Z (cm)':>20s} "
+        f"{'bias X/Y/Z (cm)':>21s} {'dims L1xL2xL3 (cm)':>20s} {'|yaw err|':>9s}"
+    )
     print(hdr)
     print("-" * len(hdr))
     for r in results:
         s = summarise(lab, r)
         e, b, d = s.mean_abs_err_m * CM, s.mean_err_m * CM, s.dims_m * CM
         print(
-            f"{'sim ' + r.label:22s} {s.alpha_deg:6.0f} {s.d_profile:11.3g} {s.successes:>3d}/{s.trials:<4d} {e[0]:6.2f}/{e[1]:5.2f}/{e[2]:5.2f}     "
-            f"{b[0]:+6.2f}/{b[1]:+5.2f}/{b[2]:+5.2f}     {d[0]:5.2f} x {d[1]:4.2f} x {d[2]:5.2f}  {math.degrees(s.mean_abs_yaw_err_rad):6.1f} deg"
+            f"{'sim ' + r.label:22s} {s.alpha_deg:6.0f} {s.d_profile:11.3g} {s.successes:>3d}/{s.trials:<4d} "
+            f"{e[0]:6.2f}/{e[1]:5.2f}/{e[2]:5.2f}     "
+            f"{b[0]:+6.2f}/{b[1]:+5.2f}/{b[2]:+5.2f}     {d[0]:5.2f} x {d[1]:4.2f} x {d[2]:5.2f}  "
+            f"{math.degrees(s.mean_abs_yaw_err_rad):6.1f} deg"
         )
         print(f"{'  (D over trials, median)':22s} {'':6s} {s.d_trials_median:11.3g}")
         p = PAPER["high" if r.label.startswith("high") else "low"]
         print(
-            f"{'paper ' + r.label:22s} {'':>6s} {p['d']:11.4g} {p['successes']:>3d}/{p['trials']:<4d} {p['err_xy_cm'][0]:6.2f}/{p['err_xy_cm'][1]:5.2f}/  -"
+            f"{'paper ' + r.label:22s} {'':>6s} {p['d']:11.4g} {p['successes']:>3d}/{p['trials']:<4d} "
+            f"{p['err_xy_cm'][0]:6.2f}/{p['err_xy_cm'][1]:5.2f}/  -"
         )
     print(
-        f"{'truth':22s} {'':6s} {'':11s} {'':8s} {'':20s} {'':21s} {t.length_m * CM:5.2f} x {t.width_m * CM:4.2f} x {t.height_m * CM:5.2f}"
+        f"{'truth':22s} {'':6s} {'':11s} {'':8s} {'':20s} {'':21s} "
+        f"{t.length_m * CM:5.2f} x {t.width_m * CM:4.2f} x {t.height_m * CM:5.2f}"
     )
     print()
     hi, lo = (summarise(lab, r) for r in results)
     print(
-        f"One-sided Fisher exact p (high-D view succeeds more often): {fisher_one_sided(hi.successes, hi.trials, lo.successes, lo.trials):.3f}; "
-        f"mean horizontal centre error high/low: {hi.mean_horizontal_err_m * CM:.2f}/{lo.mean_horizontal_err_m * CM:.2f} cm"
+        "One-sided Fisher exact p (high-D view succeeds more often): "
+        f"{fisher_one_sided(hi.successes, hi.trials, lo.successes, lo.trials):.3f}; "
+        "mean horizontal centre error high/low: "
+        f"{hi.mean_horizontal_err_m * CM:.2f}/{lo.mean_horizontal_err_m * CM:.2f} cm"
     )
     for r in results:
         s = summarise(lab, r)

@@ -151,7 +151,8 @@ def joint_limit_violations(joints_rad: Sequence[float] | np.ndarray) -> list[str
     for name, value, (lo, hi) in zip(JOINT_NAMES, q, JOINT_LIMITS_RAD):
         if value < lo - _LIMIT_EPS_RAD or value > hi + _LIMIT_EPS_RAD:
             out.append(
-                f"{name} = {math.degrees(value):.1f}° outside [{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]"
+                f"{name} = {math.degrees(value):.1f}° outside "
+                f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]"
             )
     return out
 
@@ -311,8 +312,9 @@ def inverse_kinematics(
     if not solutions:
         if len(reach_excess) == 2:
             raise UnreachableError(
-                f"target out of reach by {min(reach_excess):.3f} m: the wrist point (0.12 m back from the tool "
-                f"along the approach) is {min(reach_excess) + MAX_WRIST_REACH_M:.3f} m from the shoulder, "
+                f"target out of reach by {min(reach_excess):.3f} m: the wrist point "
+                f"(0.12 m back from the tool along the approach) is "
+                f"{min(reach_excess) + MAX_WRIST_REACH_M:.3f} m from the shoulder, "
                 f"max {MAX_WRIST_REACH_M:.3f} m"
             )
         raise UnreachableError("no solution within the joint limits: " + "; ".join(refusals))

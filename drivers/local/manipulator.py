@@ -211,7 +211,8 @@ class LocalManipulatorDriver:
     def _grasp(self, h: ThreadHandle, arm: ArmLink, cmd: GraspCommand) -> None:
         if self._held is not None:
             raise CommandFailed(
-                f"grasp refused: already holding an object {self._held.width_m * 100:.1f} cm wide; place it first"
+                f"grasp refused: already holding an object {self._held.width_m * 100:.1f} cm wide; "
+                "place it first"
             )
         if cmd.closing_width_m >= self.gripper.max_opening_m:
             raise CommandFailed(
@@ -243,8 +244,9 @@ class LocalManipulatorDriver:
             self._move(h, arm, q_grasp, opened, "opening after an empty grasp")
             self._move(h, arm, q_pre, opened, "backing off after an empty grasp")
             raise CommandFailed(
-                f"nothing between the fingers: they closed to {width * 1000:.1f} mm (a held object keeps them at "
-                f"least {self.min_held_width_m * 1000:.1f} mm apart; expected {cmd.closing_width_m * 100:.1f} cm)"
+                f"nothing between the fingers: they closed to {width * 1000:.1f} mm "
+                f"(a held object keeps them at least {self.min_held_width_m * 1000:.1f} mm apart; "
+                f"expected {cmd.closing_width_m * 100:.1f} cm)"
             )
         self._held = _Held(width_m=width, height_m=cmd.object_height_m, gripper_rad=closed_at)
         self._move(h, arm, q_lift, closed_at, "lifting")
@@ -252,7 +254,8 @@ class LocalManipulatorDriver:
         h.set_feedback(f"holding an object {width * 100:.1f} cm wide")
 
     def _onto_radial_line(self, approach: np.ndarray, p: np.ndarray, h: ThreadHandle) -> np.ndarray:
-        """The level approach along the arm's radial line through ``p`` if ``approach`` is within tolerance of it."""
+        """The level approach along the arm's radial line through ``p``, if ``approach`` is within tolerance
+        of it."""
         radial = np.array([p[0], p[1], 0.0])
         if np.linalg.norm(radial) < 1e-6:
             return approach  # on the J1 axis there is no radial line; the IK says why
@@ -266,7 +269,7 @@ class LocalManipulatorDriver:
         return radial
 
     def _close_gripper(self, h: ThreadHandle, arm: ArmLink) -> float:
-        """Close fully until the fingers reach closed or stall on an object; returns the channel angle, radians.
+        """Close until the fingers reach closed or stall on an object; returns the channel angle, radians.
 
         Not a :meth:`ArmLink.move_to`: on an object the fingers never arrive, so this waits
         for them to stop instead. J1..J5 hold (speed 0).
@@ -346,7 +349,8 @@ class LocalManipulatorDriver:
                 try:
                     return work(h, arm)
                 except _Cancelled:
-                    self.arm.emergency_stop()  # move_to already did inside a motion; between motions this does
+                    # move_to already stopped inside a motion; between motions this does.
+                    self.arm.emergency_stop()
                     if not self._stop_latched:
                         self.arm.clear_stop()  # our own decision, not a fault: keep the arm usable
                     return None

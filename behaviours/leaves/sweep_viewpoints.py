@@ -41,6 +41,7 @@ class Phase(enum.Enum):
     MOVING = "moving to a view"
     RETURNING = "moving to the best view"
     SAMPLING = "sampling"
+    ASSESSING = "judging a view"  # statistics run off the tick thread (see _assess)
 
 
 class SweepViewpoints(RobotLeaf):
@@ -150,14 +151,21 @@ class SweepViewpoints(RobotLeaf):
         return self._relay()
 
     def on_result(self, phase: Phase, result: CommandResult) -> Send | Status:
-        self.sweep.take_result(result.value)
+        if phase is Phase.ASSESSING:
+            self.sweep.take_assessment(result.value)
+        else:
+            self.sweep.take_result(result.value)
         return self._relay()
 
     def _relay(self) -> Send | Status:
         """Run the sweep's statistics steps, then send its next robot command or end."""
         action = self.sweep.next_action()
         while isinstance(action, Assess):
-            self.sweep.take_assessment(self._assess(action))
+            outcome = self._assess(action)
+            if isinstance(outcome, Send):
+                self._report()
+                return outcome
+            self.sweep.take_assessment(outcome)
             action = self.sweep.next_action()
         self._report()
         match action:
@@ -192,10 +200,14 @@ class SweepViewpoints(RobotLeaf):
                 return self.succeed(action.message)
         raise AssertionError(f"unknown sweep action {action!r}")
 
-    def _assess(self, request: Assess) -> ViewAssessment | None | DegenerateSamples:
+    def _assess(self, request: Assess) -> ViewAssessment | None | DegenerateSamples | Send:
         """The statistics of one view, as :meth:`ViewSweep.take_assessment` takes them.
 
-        Runs on the tick thread; a worker can take its place (submit here, poll in update).
+        Runs ``assess_view`` on the tick thread. To run it elsewhere, return
+        ``Send(Phase.ASSESSING, handle)`` instead, ``handle`` being a command handle (state,
+        result, feedback, cancel) whose result's ``value`` is what this returns now (a
+        ``DegenerateSamples`` as the value, not as a failure): the base then polls it like
+        a robot command and cancels it on preemption.
         """
         try:
             return assess_view(request.policy, request.samples_m, request.yaws_rad)

@@ -8,7 +8,11 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.leaves import SweepViewpoints
-from drivers.messages import Detection, Vector3
+from behaviours.leaves.robot_leaf import Send
+from behaviours.leaves.sweep_viewpoints import Phase
+from behaviours.viewpoint.assessment import assess_view
+from drivers.messages import CommandResult, CommandState, Detection, Vector3
+from sim_stubs.stub.handle import StubHandle
 from sim_stubs.stub.world import StubDelays, paper_lab_scenario
 
 TARGET = Detection(label="bottle", score=0.9, centre=Vector3(frame_id="map", x_m=0.0, y_m=1.5, z_m=0.3525))
@@ -102,3 +106,21 @@ def test_preemption_cancels_the_command_in_flight(leaf_on_stub):
     t.leaf.stop(Status.INVALID)
     assert t.world.handles[-1].cancelled
     assert t.feedback == "cancelled during moving to 0 deg"
+
+
+def test_statistics_handed_off_as_a_command_are_polled_like_one(leaf_on_stub, monkeypatch):
+    """The hook for a statistics worker: _assess may return a Send whose handle yields the verdict."""
+
+    def elsewhere(self, request):
+        def run():
+            value = assess_view(request.policy, request.samples_m, request.yaws_rad)
+            return CommandResult(state=CommandState.SUCCEEDED, value=value)
+
+        return Send(Phase.ASSESSING, StubHandle("assess", 2, run), activity="judging")
+
+    monkeypatch.setattr(SweepViewpoints, "_assess", elsewhere)
+    t = _sweep(leaf_on_stub, n_samples=200, d_profile={0: 1e8})
+    assert t.tick() is Status.RUNNING  # moved
+    assert t.tick() is Status.RUNNING and t.feedback == "judging: sent"  # sampled; statistics handed off
+    assert t.tick() is Status.RUNNING and t.feedback == "judging: assess 1/2"
+    assert t.tick() is Status.SUCCESS and t.output("alpha_deg") == 0.0

@@ -31,6 +31,9 @@ class CommandHandle(Protocol, Generic[T_co]):
 
     ``state()`` never blocks. Once ``state().done`` is true, ``result()`` holds the outcome;
     its ``value`` is the command's product (``T_co``) when it succeeded.
+
+    Handles may also offer ``progress() -> Progress | None`` (:class:`drivers.messages.Progress`:
+    fraction done, frames sampled, metres to go); callers check for it with ``hasattr``.
     """
 
     def state(self) -> CommandState:

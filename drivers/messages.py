@@ -203,6 +203,32 @@ class CommandResult(Message):
         return self.state is CommandState.SUCCEEDED
 
 
+class Progress(Message):
+    """How far a running command has got: the fraction done and the quantity it counts.
+
+    ``done`` and ``total`` are in ``unit``: frames for shape sampling (``done`` frames
+    sampled of ``total``), metres for base motion (``done`` metres driven of ``total``, so
+    ``total - done`` is the distance to go), radians for a turn on the spot.
+    """
+
+    fraction: float = Field(ge=0.0, le=1.0, description="Fraction of the command done, 0..1.")
+    done: float = Field(ge=0.0, description="Amount done so far, in `unit`.")
+    total: float = Field(ge=0.0, description="Amount done when the command ends, in `unit`.")
+    unit: str = Field(description="Unit of done and total: 'frames', 'm', 'rad' or 'polls'.")
+
+    @classmethod
+    def of(cls, done: float, total: float, unit: str) -> Progress:
+        """Progress of ``done`` out of ``total`` (fraction clipped to 0..1; 1 when total is 0)."""
+        done, total = max(0.0, float(done)), max(0.0, float(total))
+        fraction = 1.0 if total <= 0.0 else min(1.0, done / total)
+        return cls(fraction=fraction, done=min(done, total) if total > 0 else done, total=total, unit=unit)
+
+    @property
+    def remaining(self) -> float:
+        """``total - done``, in ``unit`` (e.g. metres to go)."""
+        return max(0.0, self.total - self.done)
+
+
 def wrap_angle(angle_rad: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi

@@ -12,11 +12,13 @@ from typing import Any, TextIO
 import py_trees
 from pydantic import BaseModel
 
+from drivers.messages import Progress
+
 REPORT_KEYS = ("viewpoints", "chosen_viewpoint", "object", "grasp", "placement", "verified")
 
 
 def to_jsonable(value: Any) -> Any:
-    """Plain JSON data for pydantic models, dataclasses, enums, numpy scalars; non-finite floats as strings."""
+    """Plain JSON data for pydantic models, enums, numpy scalars; non-finite floats as strings."""
     if isinstance(value, BaseModel):
         return to_jsonable(value.model_dump(mode="json"))
     if isinstance(value, dict):
@@ -34,18 +36,36 @@ def to_jsonable(value: Any) -> Any:
     return repr(value)
 
 
+FEEDBACK_PERIOD_S = 0.5  # at most 2 feedback events a second per leaf: enough to follow, not a flood
+
+
+def leaf_progress(node: py_trees.behaviour.Behaviour) -> Progress | None:
+    """Structured progress of the command a leaf has in flight, if its driver reports one."""
+    handle = getattr(node, "handle", None)
+    if handle is None or not hasattr(handle, "progress"):
+        return None
+    try:
+        return handle.progress()
+    except Exception:  # progress is for display; a handle that cannot say is just silent
+        return None
+
+
 class EventLog:
     """Appends one JSON line per event; flushed per tick so a crash loses at most one tick.
 
     Status changes are caught as each node is ticked (through :meth:`visitor`), so a node that
     fails and is reset to INVALID within one tick still shows its FAILURE, and again after the
-    tick for nodes that were stopped without being ticked.
+    tick for nodes that were stopped without being ticked. Running leaves' feedback (text and
+    structured progress) is logged when it changes, at most once per ``feedback_period_s``
+    per leaf.
     """
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, feedback_period_s: float = FEEDBACK_PERIOD_S) -> None:
         self.path = path
         self._file: TextIO = path.open("w")
         self._last_status: dict[str, str] = {}
+        self._feedback_period_s = feedback_period_s
+        self._last_feedback: dict[str, tuple[float, Any]] = {}
         self._tick = 0
         self._pending: list[dict] = []
 
@@ -70,8 +90,29 @@ class EventLog:
         self._tick = tick
         for node in root.iterate():
             self._observe(node)
+            if not node.children and node.status is py_trees.common.Status.RUNNING:
+                self._observe_feedback(node)
         events, self._pending = self._pending, []
         return events
+
+    def _observe_feedback(self, node: py_trees.behaviour.Behaviour) -> None:
+        progress = leaf_progress(node)
+        content = (node.feedback_message, progress)
+        key, now = str(node.id), time.time()
+        last = self._last_feedback.get(key)
+        if last is not None and (last[1] == content or now - last[0] < self._feedback_period_s):
+            return
+        self._last_feedback[key] = (now, content)
+        self._write(
+            {
+                "t": now,
+                "tick": self._tick,
+                "type": "feedback",
+                "node": node.name,
+                "feedback": node.feedback_message,
+                "progress": to_jsonable(progress),
+            }
+        )
 
     def _observe(self, node: py_trees.behaviour.Behaviour) -> None:
         status, key = node.status.value, str(node.id)

@@ -158,6 +158,10 @@ class LinkBaseMotion:
                         break
                     self.link.send_twist(vx_mps=vx, vy_mps=vy, wz_radps=wz)
                 handle.set_feedback(f"{e_pos * 100:.1f} cm, {math.degrees(abs(e_yaw)):.1f}° to go")
+                if distance > self.position_tolerance_m:
+                    handle.set_progress(distance - e_pos, distance, "m")
+                else:  # a turn on the spot: count radians
+                    handle.set_progress(turn - abs(e_yaw), turn, "rad")
                 odom = self._read()
             self._stop_wheels()
             if handle.cancelled:  # the result is CANCELLED; the value is only the last pose seen

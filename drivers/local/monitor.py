@@ -99,6 +99,7 @@ class LocalMonitorDriver:
             while not sampler.done and not h.cancelled:
                 sampler.step()
                 h.set_feedback(sampler.progress)
+                h.set_progress(len(sampler.samples), n, "frames")
             return sampler.batch(observer)
 
         return self._start(f"sample {n}", work)

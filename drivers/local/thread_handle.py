@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from drivers.messages import CommandResult, CommandState
+from drivers.messages import CommandResult, CommandState, Progress
 
 
 class ThreadHandle:
@@ -30,6 +30,7 @@ class ThreadHandle:
         self._lock = threading.Lock()
         self._result: CommandResult | None = None
         self._feedback = "started"
+        self._progress: Progress | None = None
         self._thread = threading.Thread(target=self._run, args=(work,), name=f"cmd-{name}", daemon=True)
         self._thread.start()
 
@@ -40,6 +41,17 @@ class ThreadHandle:
     def set_feedback(self, text: str) -> None:
         with self._lock:
             self._feedback = text
+
+    def set_progress(self, done: float, total: float, unit: str) -> None:
+        """Structured progress: ``done`` of ``total`` in ``unit`` (see :class:`Progress`)."""
+        progress = Progress.of(done, total, unit)
+        with self._lock:
+            self._progress = progress
+
+    def progress(self) -> Progress | None:
+        """Latest structured progress, None before the work reported any."""
+        with self._lock:
+            return self._progress
 
     def state(self) -> CommandState:
         with self._lock:

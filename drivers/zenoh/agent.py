@@ -246,9 +246,10 @@ class RobotAgent:
                 if state.done:
                     break
                 text = handle.feedback()
-                if text != last:
-                    last = text
-                    fb = GoalFeedback(goal_id=goal_id, text=text, stamp_s=time.time())
+                progress = handle.progress() if hasattr(handle, "progress") else None
+                if (text, progress) != last:
+                    last = (text, progress)
+                    fb = GoalFeedback(goal_id=goal_id, text=text, stamp_s=time.time(), progress=progress)
                     self.session.put(
                         self.keys.goal(goal_id, "feedback"), dump(fb), encoding=json_encoding("GoalFeedback")
                     )

@@ -22,6 +22,7 @@ from drivers.messages import (
     GraspCommand,
     PlaceCommand,
     Pose,
+    Progress,
     Vector3,
 )
 from drivers.zenoh.wire import (
@@ -72,6 +73,7 @@ class ZenohGoalHandle:
         self._state = CommandState.PENDING
         self._result: CommandResult | None = None
         self._feedback = ""
+        self._progress: Progress | None = None
         now = time.monotonic()
         self._accept_deadline = now + accept_timeout_s
         self._result_timeout_s = result_timeout_s
@@ -89,9 +91,9 @@ class ZenohGoalHandle:
             if self._result is None:
                 self._result, self._state = result, result.state
 
-    def _set_feedback(self, text: str) -> None:
+    def _set_feedback(self, text: str, progress: Progress | None = None) -> None:
         with self._lock:
-            self._feedback = text
+            self._feedback, self._progress = text, progress
 
     # -- CommandHandle -------------------------------------------------------------------
     def state(self) -> CommandState:
@@ -124,6 +126,11 @@ class ZenohGoalHandle:
     def feedback(self) -> str:
         with self._lock:
             return self._feedback or self._state.value.lower()
+
+    def progress(self) -> Progress | None:
+        """Latest structured progress the robot reported, None if none (yet)."""
+        with self._lock:
+            return self._progress
 
     def cancel(self) -> None:
         with self._lock:
@@ -275,7 +282,8 @@ class ZenohRobotClient:
         payload = sample.payload.to_bytes()
         if part == "feedback":
             try:
-                handle._set_feedback(parse(GoalFeedback, payload, "feedback").text)
+                fb = parse(GoalFeedback, payload, "feedback")
+                handle._set_feedback(fb.text, fb.progress)
             except WireError:
                 pass
         elif part == "result":

@@ -33,6 +33,7 @@ from drivers.messages import (
     GraspCommand,
     PlaceCommand,
     Pose,
+    Progress,
     ShapeSampleBatch,
     SpotObservation,
     Vector3,
@@ -103,9 +104,14 @@ class ErrorReply(_Wire):
 
 
 class GoalFeedback(_Wire):
+    """Put on ``goal/<id>/feedback`` while a goal runs: free text, and structured progress when known."""
+
     goal_id: str
-    text: str
-    stamp_s: float
+    text: str = Field(description="Human-readable progress, e.g. '420/1000 samples'.")
+    stamp_s: float = Field(description="When the agent published it, POSIX seconds.")
+    progress: Progress | None = Field(
+        None, description="Fraction done and the quantity counted (frames, metres), when the driver has it."
+    )
 
 
 class RobotState(_Wire):

@@ -86,6 +86,10 @@ class SimBase:
             with self._lock:
                 ex, ey, eyaw = self._error
             gx, gy, gyaw = target.x_m - ex, target.y_m - ey, wrap_angle(target.yaw_rad - eyaw)
+            with self._lock:
+                start = self._true
+            total_m = math.hypot(gx - start.x_m, gy - start.y_m)
+            total_rad = abs(wrap_angle(gyaw - start.yaw_rad))
             while not h.cancelled:
                 with self._lock:
                     p = self._true
@@ -110,6 +114,10 @@ class SimBase:
                 if self._on_true_pose is not None:
                     self._on_true_pose(new)
                 h.set_feedback(f"{dist:.2f} m to go")
+                if total_m > 1e-3:
+                    h.set_progress(total_m - dist, total_m, "m")
+                else:  # a turn on the spot: count radians
+                    h.set_progress(total_rad - abs(dyaw), total_rad, "rad")
                 time.sleep(WALL_STEP_S)
             self._redraw_error()
             return self.pose()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from drivers.messages import CommandResult, CommandState
+from drivers.messages import CommandResult, CommandState, Progress
 
 
 class StubHandle:
@@ -45,6 +45,10 @@ class StubHandle:
 
     def feedback(self) -> str:
         return f"{self.name} {self.polls}/{self.delay_polls}"
+
+    def progress(self) -> Progress:
+        """Polls counted towards completion (the stub's only notion of work done)."""
+        return Progress.of(min(self.polls, self.delay_polls), self.delay_polls, "polls")
 
     def cancel(self) -> None:
         if self._result is None:

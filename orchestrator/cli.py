@@ -13,8 +13,8 @@ from pathlib import Path
 
 import py_trees
 
-from behaviours.context import RunReport
 from orchestrator import worlds
+from orchestrator.console import make_display
 from orchestrator.errors import UserError
 from orchestrator.site import Site, load_site
 from orchestrator.tree_loader import LoadedTree, load_run_tree
@@ -201,27 +201,31 @@ def _run(args: argparse.Namespace) -> int:
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
     tree = load_run_tree(args.tree, site)
-    run_kwargs = dict(
-        record_dir=record,
-        rate_hz=args.rate,
-        timeout_s=args.timeout,
-        on_tick=None if args.quiet else _Printer(),
-    )
-    if args.stub and not args.sim:
-        if not args.quiet:
-            print(
-                f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, "
-                f"seed {args.seed}); record in {record}/"
-            )
-        result = worlds.run_on_stub(tree, site, args.seed, **run_kwargs)
-    else:
-        result = _run_on_zenoh(args, tree, site, run_kwargs)
+    display = make_display(quiet=args.quiet, title=f"{args.tree.name} ({_mode(args)})")
+    run_kwargs = dict(record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=display)
+    try:
+        if args.stub and not args.sim:
+            if not args.quiet:
+                print(
+                    f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, "
+                    f"seed {args.seed}); record in {record}/"
+                )
+            result = worlds.run_on_stub(tree, site, args.seed, **run_kwargs)
+        else:
+            result = _run_on_zenoh(args, tree, site, run_kwargs)
+    finally:
+        if display is not None:
+            display.close()
     line = f"spotter: {result.outcome} after {result.ticks} ticks"
     print(line + (f": {result.failure_reason}" if result.failure_reason else ""))
     figures = _plots(result.report, result.record_dir)
     names = "".join(", " + f.name for f in figures)
     print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{names})")
     return result.exit_code
+
+
+def _mode(args: argparse.Namespace) -> str:
+    return "stub" if args.stub else "sim" if args.sim else f"site {args.site}"
 
 
 def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kwargs: dict):
@@ -313,32 +317,6 @@ def _plot(args: argparse.Namespace) -> int:
     for figure in _plots(report, args.record):
         print(figure)
     return 0
-
-
-class _Printer:
-    """Prints the tree when a status changes, and each view's D as it is measured."""
-
-    def __init__(self) -> None:
-        self.views_printed = 0
-
-    def __call__(
-        self, tick: int, root: py_trees.behaviour.Behaviour, changes: list[dict], report: RunReport
-    ) -> None:
-        if changes:
-            print(f"--- tick {tick} ---")
-            print(py_trees.display.unicode_tree(root, show_status=True))
-        views = report.get("viewpoints", [])
-        for v in views[self.views_printed :]:
-            if "d_optimality" not in v:  # a degenerate view
-                print(
-                    f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  degenerate: {v['reason']}"
-                )
-                continue
-            mark = "above" if v["above_threshold"] else "below"
-            print(
-                f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  D={v['d_optimality']:.4g} cm^-6  (log10 {v['log10_d']:.2f}, {mark} threshold)"
-            )
-        self.views_printed = len(views)
 
 
 if __name__ == "__main__":

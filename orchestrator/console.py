@@ -1,0 +1,241 @@
+"""What `spotter run` shows while a tree ticks.
+
+On a terminal: a live view redrawn in place (``rich``): the tree with short node names and a
+status mark each, a progress bar under every running leaf fed by the robot's structured
+progress (frames sampled, metres to go), the elapsed time, and the latest view's D with its
+95 % interval. Elsewhere (a pipe, a log file, CI): plain lines with a timestamp, one per
+status change, one per measured view, and a running leaf's progress every few seconds.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, TextIO
+
+import py_trees
+from py_trees.common import Status
+from rich.console import Console, Group
+from rich.live import Live
+from rich.progress_bar import ProgressBar
+from rich.table import Table
+from rich.text import Text
+from rich.tree import Tree
+
+from behaviours.context import RunReport
+from drivers.messages import Progress
+from orchestrator.run_record import leaf_progress
+
+REFRESH_PERIOD_S = 0.2  # redraw the live view at most 5 times a second
+PLAIN_PROGRESS_PERIOD_S = 5.0  # a plain-text progress line per running leaf at most this often
+
+_MARKS = {
+    Status.SUCCESS: ("✓", "green"),
+    Status.FAILURE: ("✗", "bold red"),
+    Status.RUNNING: ("▶", "yellow"),
+    Status.INVALID: ("·", "dim"),
+}
+
+
+def short_name(node: py_trees.behaviour.Behaviour) -> str:
+    """The node's own name, without the parents' names py_trees' loader may prefix with dots."""
+    return node.name.rsplit(".", 1)[-1]
+
+
+def progress_text(progress: Progress) -> str:
+    """'420/1000 frames', '0.84 m to go', '12° to go'."""
+    if progress.unit == "m":
+        return f"{progress.remaining:.2f} m to go"
+    if progress.unit == "rad":
+        return f"{progress.remaining * 57.29577951308232:.0f}° to go"
+    return f"{progress.done:.0f}/{progress.total:.0f} {progress.unit}"
+
+
+def view_text(v: dict[str, Any], threshold: float | None = None) -> str:
+    """One line for a measured view: angle, n, D with its 95 % interval, the decision."""
+    if "d_optimality" not in v:
+        return (
+            f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  degenerate: {v.get('reason', '')}"
+        )
+    mark = "above" if v["above_threshold"] else "below"
+    ci = v.get("ci95")
+    interval = f"  95% CI [{ci[0]:.3g}, {ci[1]:.3g}]" if ci else ""
+    against = f" {threshold:.3g}" if threshold is not None else ""
+    return (
+        f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  D={v['d_optimality']:.4g} cm^-6"
+        f"{interval}  (log10 {v['log10_d']:.2f}, {mark} threshold{against})"
+    )
+
+
+class _Base:
+    """Common bookkeeping: when the run and each leaf's RUNNING stretch started."""
+
+    def __init__(self) -> None:
+        self.started = time.monotonic()
+        self.running_since: dict[str, float] = {}
+
+    def _track(self, root: py_trees.behaviour.Behaviour) -> None:
+        now = time.monotonic()
+        for node in root.iterate():
+            key = str(node.id)
+            if node.status is Status.RUNNING:
+                self.running_since.setdefault(key, now)
+            else:
+                self.running_since.pop(key, None)
+
+    def __enter__(self) -> _Base:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """End the display (the live view leaves its last frame on screen)."""
+
+
+class PlainPrinter(_Base):
+    """Timestamped lines for a non-terminal: status changes, measured views, periodic progress."""
+
+    def __init__(self, stream: TextIO | None = None) -> None:
+        super().__init__()
+        self.stream = stream or sys.stdout
+        self.views_printed = 0
+        self._last_progress: dict[str, float] = {}
+
+    def _line(self, text: str) -> None:
+        stamp = time.strftime("%H:%M:%S")
+        print(f"{stamp} +{time.monotonic() - self.started:6.1f}s  {text}", file=self.stream, flush=True)
+
+    def __call__(
+        self, tick: int, root: py_trees.behaviour.Behaviour, changes: list[dict], report: RunReport
+    ) -> None:
+        self._track(root)
+        by_id = {n.name: n for n in root.iterate()}
+        for e in changes:
+            node = by_id.get(e["node"])
+            name = short_name(node) if node is not None else e["node"]
+            feedback = f": {e['feedback']}" if e.get("feedback") else ""
+            self._line(f"tick {tick:5d}  {name} {e['status']}{feedback}")
+        now = time.monotonic()
+        for node in root.iterate():
+            key = str(node.id)
+            if node.children or node.status is not Status.RUNNING:
+                self._last_progress.pop(key, None)
+                continue
+            progress = leaf_progress(node)
+            if progress is None:
+                continue
+            last = self._last_progress.setdefault(key, now)
+            if now - last >= PLAIN_PROGRESS_PERIOD_S:
+                self._last_progress[key] = now
+                self._line(
+                    f"tick {tick:5d}  {short_name(node)}: {node.feedback_message} "
+                    f"[{progress.fraction:4.0%}, {progress_text(progress)}]"
+                )
+        views = report.get("viewpoints", [])
+        threshold = (report.get("view_search") or {}).get("threshold")
+        for v in views[self.views_printed :]:
+            self._line(view_text(v, threshold))
+        self.views_printed = len(views)
+
+
+class LiveView(_Base):
+    """The tree redrawn in place on a terminal, with progress bars under running leaves.
+
+    Args:
+        title: first line (what runs where).
+        console: the rich console to draw on (default: stdout).
+    """
+
+    def __init__(self, title: str = "", console: Console | None = None) -> None:
+        super().__init__()
+        self.title = title
+        self.console = console or Console()
+        self._live = Live(console=self.console, auto_refresh=False, transient=False)
+        self._live.start()
+        self._last_draw = 0.0
+        self._tick = 0
+        self._root: py_trees.behaviour.Behaviour | None = None
+        self._report: RunReport | None = None
+        self.views_printed = 0
+
+    def __call__(
+        self, tick: int, root: py_trees.behaviour.Behaviour, changes: list[dict], report: RunReport
+    ) -> None:
+        self._track(root)
+        self._tick, self._root, self._report = tick, root, report
+        now = time.monotonic()
+        if changes or now - self._last_draw >= REFRESH_PERIOD_S:
+            self._last_draw = now
+            self._live.update(self.render(), refresh=True)
+
+    def close(self) -> None:
+        if self._root is not None:
+            self._live.update(self.render(), refresh=True)
+        self._live.stop()
+
+    def render(self) -> Group:
+        """The current frame: header, tree, latest views."""
+        elapsed = time.monotonic() - self.started
+        header = Text.assemble(
+            (self.title + "  " if self.title else "", "bold"),
+            (f"tick {self._tick}  {elapsed:6.1f} s", "cyan"),
+        )
+        parts: list[Any] = [header]
+        if self._root is not None:
+            parts.append(self._tree(self._root))
+        if self._report is not None:
+            parts.append(self._views(self._report))
+        return Group(*parts)
+
+    def _tree(self, root: py_trees.behaviour.Behaviour) -> Tree:
+        def label(node: py_trees.behaviour.Behaviour) -> Any:
+            mark, style = _MARKS.get(node.status, ("?", ""))
+            line = Text.assemble((mark + " ", style), (short_name(node), "bold" if node.children else ""))
+            if node.status is Status.FAILURE and node.feedback_message:
+                line.append(f"  {node.feedback_message}", "red")
+            if node.children or node.status is not Status.RUNNING:
+                return line
+            since = self.running_since.get(str(node.id), time.monotonic())
+            line.append(f"  {time.monotonic() - since:5.1f} s", "cyan")
+            if node.feedback_message:
+                line.append(f"  {node.feedback_message}", "dim")
+            progress = leaf_progress(node)
+            if progress is None:
+                return line
+            bar = Table.grid(padding=(0, 1))
+            bar.add_row(
+                ProgressBar(total=1.0, completed=progress.fraction, width=30),
+                Text(f"{progress.fraction:4.0%}  {progress_text(progress)}", "yellow"),
+            )
+            return Group(line, bar)
+
+        tree = Tree(label(root), guide_style="dim")
+
+        def add(parent: Tree, node: py_trees.behaviour.Behaviour) -> None:
+            for child in node.children:
+                add(parent.add(label(child)), child)
+
+        add(tree, root)
+        return tree
+
+    def _views(self, report: RunReport) -> Any:
+        views = report.get("viewpoints", []) or []
+        if not views:
+            return Text("")
+        threshold = (report.get("view_search") or {}).get("threshold")
+        last = views[-1]
+        text = Text(f"{len(views)} view(s) measured; latest: ", "bold")
+        style = "green" if last.get("above_threshold") else "yellow"
+        text.append(view_text(last, threshold).removeprefix("view "), style)
+        return text
+
+
+def make_display(*, quiet: bool, title: str = "", stream: TextIO | None = None) -> _Base | None:
+    """The run's display: None with ``quiet``, a live view on a terminal, plain lines otherwise."""
+    if quiet:
+        return None
+    stream = stream or sys.stdout
+    if stream.isatty():
+        return LiveView(title=title, console=Console(file=stream))
+    return PlainPrinter(stream)

@@ -1,0 +1,66 @@
+"""The run display: a live tree with progress bars on a terminal, timestamped lines elsewhere."""
+
+import io
+import re
+
+from rich.console import Console
+
+from orchestrator.console import LiveView, PlainPrinter, make_display
+from orchestrator.runner import run_tree
+from orchestrator.site import load_site
+from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
+from tests.stub_tree import PAPER_TREE, SIM_LAB
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def _run(tmp_path, on_tick):
+    world = StubWorld(paper_lab_scenario(delays=StubDelays(move=4, sample=4)))
+    return run_tree(
+        PAPER_TREE,
+        site=load_site(SIM_LAB),
+        drivers=world.drivers(),
+        record_dir=tmp_path / "rec",
+        rate_hz=0,
+        on_tick=on_tick,
+    )
+
+
+def test_display_is_live_on_a_terminal_plain_elsewhere_and_absent_when_quiet():
+    assert make_display(quiet=True) is None
+    assert isinstance(make_display(quiet=False, stream=io.StringIO()), PlainPrinter)
+    live = make_display(quiet=False, stream=_Tty())
+    assert isinstance(live, LiveView)
+    live.close()
+
+
+def test_live_view_shows_short_names_and_a_progress_bar_under_the_running_leaf(tmp_path):
+    frames = []
+
+    class Capture(LiveView):
+        def __call__(self, tick, root, changes, report):
+            super().__call__(tick, root, changes, report)
+            if tick == 3:  # the sweep's first move is in flight
+                out = io.StringIO()
+                Console(file=out, width=120, color_system=None).print(self.render())
+                frames.append(out.getvalue())
+
+    view = Capture(console=Console(file=io.StringIO(), force_terminal=True))
+    _run(tmp_path, view)
+    view.close()
+    (frame,) = frames
+    assert "paper_original." not in frame  # short names, not dotted paths
+    assert re.search(r"▶ sweep_viewpoints .*moving to 0 deg", frame)
+    assert re.search(r"━+.*\d+%\s+\d/4 polls", frame)
+
+
+def test_plain_lines_are_timestamped_and_name_each_status_change_and_view(tmp_path):
+    out = io.StringIO()
+    _run(tmp_path, PlainPrinter(out))
+    lines = out.getvalue().splitlines()
+    assert all(re.match(r"\d\d:\d\d:\d\d \+\s*\d+\.\ds  ", line) for line in lines)
+    assert any(re.search(r"tick\s+\d+  sweep_viewpoints RUNNING", line) for line in lines)
+    assert sum("view alpha=" in line for line in lines) == 8

@@ -79,6 +79,26 @@ def suggest_threshold(views: list[dict]) -> tuple[float, str]:
     return threshold, why
 
 
+def judged_against(report: dict, threshold: float) -> dict:
+    """The report with each view judged against ``threshold`` by the point rule, for the figure.
+
+    The evaluation tree's own threshold is unreachable on purpose (every view is visited), so
+    its decisions are all 'below'; the figure's colours must match the suggested line.
+    """
+    views = [
+        {
+            **v,
+            "above_threshold": v["d_optimality"] >= threshold,
+            "decision": "above" if v["d_optimality"] >= threshold else "below",
+        }
+        if "d_optimality" in v
+        else v
+        for v in report.get("viewpoints") or []
+    ]
+    search = {**(report.get("view_search") or {}), "decision_rule": "point", "threshold": threshold}
+    return {**report, "viewpoints": views, "view_search": search}
+
+
 def table(views: list[dict]) -> str:
     """The evaluation as printed lines."""
     lines = [f"{'alpha deg':>9s} {'n':>5s} {'D cm^-6':>11s} {'95% interval':>25s} {'log10 D':>8s}"]

@@ -252,7 +252,7 @@ def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kw
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    from orchestrator.calibrate import suggest_threshold, table, write_calibration_tree
+    from orchestrator.calibrate import judged_against, suggest_threshold, table, write_calibration_tree
 
     if args.site is None and not (args.stub or args.sim):
         raise UserError("--site", "", "give a site file of robots, or --sim / --stub")
@@ -288,7 +288,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         )
         return 1
     threshold, why = suggest_threshold(views)
-    figures = _plots({**result.report, "view_search": {"threshold": threshold}}, record)
+    figures = _plots(judged_against(result.report, threshold), record)
     print(table(views))
     print(f"suggested threshold: D = {threshold:.3g} cm^-6 ({why})")
     print(f"put it in the site file:  calibration: {{d_threshold_cm6: {threshold:.3g}}}")

@@ -6,6 +6,7 @@ import enum
 import json
 import math
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -36,6 +37,9 @@ def to_jsonable(value: Any) -> Any:
     return repr(value)
 
 
+# Robot poses for the run's map: sampled at 10 Hz, kept when the robot moved 1 cm or turned 1 deg.
+POSE_PERIOD_S = 0.1
+POSE_STEP_M, POSE_STEP_RAD = 0.01, math.radians(1.0)
 FEEDBACK_PERIOD_S = 0.5  # at most 2 feedback events a second per leaf: enough to follow, not a flood
 
 
@@ -66,6 +70,9 @@ class EventLog:
         self._last_status: dict[str, str] = {}
         self._feedback_period_s = feedback_period_s
         self._last_feedback: dict[str, tuple[float, Any]] = {}
+        self._last_pose_t = 0.0
+        self._btlog: Any = None
+        self.paths: dict[str, list[list[float]]] = {}
         self._tick = 0
         self._pending: list[dict] = []
 
@@ -81,6 +88,10 @@ class EventLog:
                 log._observe(behaviour)
 
         return _StatusVisitor()
+
+    def attach_btlog(self, writer: Any) -> None:
+        """Also write each status change to a ``.btlog`` (an ``orchestrator.groot.btlog.BtlogWriter``)."""
+        self._btlog = writer
 
     def begin_tick(self, tick: int) -> None:
         self._tick = tick
@@ -118,9 +129,14 @@ class EventLog:
         status, key = node.status.value, str(node.id)
         if self._last_status.get(key) == status:
             return
+        first = key not in self._last_status
         self._last_status[key] = status
+        now = time.time()
+        # BT.CPP logs transitions only: a node first seen idle has not changed.
+        if self._btlog is not None and not (first and node.status is py_trees.common.Status.INVALID):
+            self._btlog.transition(node, node.status, now)
         event = {
-            "t": time.time(),
+            "t": now,
             "tick": self._tick,
             "type": "status",
             "node": node.name,
@@ -152,15 +168,51 @@ class EventLog:
                 )
         stream.clear()
 
+    def robot_poses(self, tick: int, drivers: Mapping[str, Any]) -> None:
+        """Sample each robot's pose (every ``POSE_PERIOD_S`` when it moved) into :attr:`paths` and the log."""
+        now = time.time()
+        if now - self._last_pose_t < POSE_PERIOD_S:
+            return
+        self._last_pose_t = now
+        for name, drv in drivers.items():
+            try:
+                p = drv.robot_pose()
+            except Exception:  # a robot not reporting yet leaves a gap in its path, nothing worse
+                continue
+            sample = [round(now, 3), p.x_m, p.y_m, p.yaw_rad]
+            path = self.paths.setdefault(name, [])
+            if path and (
+                math.hypot(p.x_m - path[-1][1], p.y_m - path[-1][2]) < POSE_STEP_M
+                and abs(p.yaw_rad - path[-1][3]) < POSE_STEP_RAD
+            ):
+                continue  # standing still: the previous point already says where
+            path.append(sample)
+            self._write(
+                {
+                    "t": now,
+                    "tick": tick,
+                    "type": "pose",
+                    "robot": name,
+                    "frame_id": p.frame_id,
+                    "x_m": p.x_m,
+                    "y_m": p.y_m,
+                    "yaw_rad": p.yaw_rad,
+                }
+            )
+
     def note(self, tick: int, kind: str, **fields: Any) -> None:
         """Log a run-level event (start, stop, interrupt)."""
         self._write({"t": time.time(), "tick": tick, "type": kind, **to_jsonable(fields)})
 
     def flush(self) -> None:
         self._file.flush()
+        if self._btlog is not None:
+            self._btlog.flush()
 
     def close(self) -> None:
         self._file.close()
+        if self._btlog is not None:
+            self._btlog.close()
 
     def _write(self, event: dict) -> None:
         self._file.write(json.dumps(event) + "\n")

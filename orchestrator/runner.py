@@ -13,6 +13,8 @@ import py_trees
 from py_trees.common import Status
 
 from behaviours.context import RunReport
+from orchestrator.groot.btlog import BtlogWriter
+from orchestrator.groot.tree_xml import main_tree_id
 from orchestrator.run_record import EventLog, build_report, write_report
 from orchestrator.site import Site
 from orchestrator.tree_loader import LoadedTree, load_run_tree
@@ -98,6 +100,8 @@ def run_tree(
     events = EventLog(record_dir / "events.jsonl")
     bt = py_trees.trees.BehaviourTree(root)
     bt.add_visitor(events.visitor())
+    # Groot2 replays this file: the tree as BT.CPP writes it, then every status transition.
+    events.attach_btlog(BtlogWriter(record_dir / "run.btlog", root, main_tree_id(Path(tree_path), root)))
     py_trees.blackboard.Blackboard.enable_activity_stream(maximum_size=100_000)
     ticks, outcome, reason = 0, "FAILURE", ""
     started = time.time()
@@ -117,6 +121,7 @@ def run_tree(
             bt.tick()
             changes = events.status_changes(ticks, root)
             events.blackboard_writes(ticks)
+            events.robot_poses(ticks, drivers)
             events.flush()
             if on_tick is not None:
                 on_tick(ticks, root, changes, context.report)
@@ -150,7 +155,14 @@ def run_tree(
             tree=str(tree_path),
             ticks=ticks,
             sections=context.report.sections,
-            extra={"site": site.name, "duration_s": time.time() - started, **(extra_report or {})},
+            extra={
+                "site": site.name,
+                "duration_s": time.time() - started,
+                # For the run's map: where the robots went, and the site's placement spots.
+                "paths": events.paths,
+                "spots": {n: [v.x_m, v.y_m] for n, v in site.spots().items()},
+                **(extra_report or {}),
+            },
         )
         write_report(record_dir / "report.json", report)
     return RunResult(outcome, reason, ticks, record_dir, report)

@@ -143,5 +143,23 @@ def add_ground_truth(result: RunResult, scene_path: Path) -> None:
         "dims_m": [max(c.length_m, c.width_m), min(c.length_m, c.width_m), c.height_m],
         "centre_m": [s.x_m, s.y_m, s.z_m],
         "yaw_rad": s.yaw_rad,
+        # The scene as it was set up, for the run's map.
+        "tables": [
+            {k: getattr(t, k) for k in ("name", "x_m", "y_m", "length_m", "width_m", "yaw_rad")}
+            for t in scene.tables
+        ],
+        "objects": [
+            {
+                "name": o.name,
+                "label": o.label,
+                "shape": o.shape,
+                "x_m": st.x_m,
+                "y_m": st.y_m,
+                "length_m": o.length_m,
+                "width_m": o.width_m,
+                "yaw_rad": st.yaw_rad,
+            }
+            for o, st in zip(scene.objects, scene.initial_states())
+        ],
     }
     write_report(result.record_dir / "report.json", result.report)

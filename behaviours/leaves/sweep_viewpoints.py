@@ -310,9 +310,18 @@ class SweepViewpoints(RobotLeaf):
                     name: np.percentile(verdict.samples_m[:, i], [0, 25, 50, 75, 100]).tolist()
                     for i, name in enumerate(("L1", "L2", "L3"))
                 },
+                "centre_global_percentiles_m": self._centre_percentiles(),
             }
         )
         self._report()
+
+    def _centre_percentiles(self) -> dict[str, list[float]]:
+        """Five-number summaries of the view's centre estimates in the global frame (x, y, z), metres."""
+        batch = self.batch
+        T_cG = frames.matrix_from_pose(batch.observer_pose) @ frames.matrix_from_pose(self.camera_to_base)
+        c = np.asarray(batch.centres_m, float).reshape(-1, 3)
+        g = c @ T_cG[:3, :3].T + T_cG[:3, 3]
+        return {k: np.percentile(g[:, i], [0, 25, 50, 75, 100]).tolist() for i, k in enumerate("xyz")}
 
     def _record_degenerate(self, reason: str) -> None:
         self.assessments.append(None)
@@ -349,5 +358,8 @@ class SweepViewpoints(RobotLeaf):
                 "decision_rule": self.policy.rule,
                 "criterion": self.policy.criterion,
                 "threshold": self.policy.threshold,
+                "alpha": self.policy.alpha,
+                "beta": self.policy.beta,
+                "indifference": self.policy.indifference,
             },
         )

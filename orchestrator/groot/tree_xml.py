@@ -1,0 +1,112 @@
+"""A py_trees tree written as BT.CPP's ``WriteTreeToXML(tree, add_metadata=true)`` writes a tree.
+
+Groot2 (live and replay) identifies nodes by the ``_uid`` attribute of this XML. BT.CPP numbers
+nodes from 1 in depth-first pre-order (parent before children, children in order); the
+``TreeNodesModel`` section lists every node type with its ports so Groot2 can draw them.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from pathlib import Path
+
+import py_trees
+from py_trees.common import Status
+
+# py_trees status -> BT.CPP NodeStatus (IDLE 0, RUNNING 1, SUCCESS 2, FAILURE 3, SKIPPED 4)
+BT_STATUS = {Status.INVALID: 0, Status.RUNNING: 1, Status.SUCCESS: 2, Status.FAILURE: 3}
+STATUS_NAMES = {0: "IDLE", 1: "RUNNING", 2: "SUCCESS", 3: "FAILURE", 4: "SKIPPED"}
+
+
+def preorder(root: py_trees.behaviour.Behaviour) -> Iterator[py_trees.behaviour.Behaviour]:
+    """Nodes parent first, children in order: BT.CPP's UID order (py_trees' iterate() is post-order)."""
+    yield root
+    for child in root.children:
+        yield from preorder(child)
+
+
+def node_uids(root: py_trees.behaviour.Behaviour) -> dict[str, int]:
+    """py_trees node id (as str) -> BT.CPP UID, 1-based in pre-order."""
+    return {str(n.id): i for i, n in enumerate(preorder(root), start=1)}
+
+
+def short_name(node: py_trees.behaviour.Behaviour) -> str:
+    """The node's own name, without the parents' names a loader may prefix with dots."""
+    return node.name.rsplit(".", 1)[-1]
+
+
+def registration_id(node: py_trees.behaviour.Behaviour) -> str:
+    """The BT.CPP tag of a node: its XML tag for leaves, the BT.CPP name of a composite."""
+    memory = getattr(node, "memory", True)
+    if isinstance(node, py_trees.composites.Sequence):
+        return "Sequence" if memory else "ReactiveSequence"
+    if isinstance(node, py_trees.composites.Selector):
+        return "Fallback" if memory else "ReactiveFallback"
+    if isinstance(node, py_trees.composites.Parallel):
+        return "Parallel"
+    return getattr(node, "behaviour_class_name", None) or type(node).__name__
+
+
+def node_kind(node: py_trees.behaviour.Behaviour) -> str:
+    """'Control', 'Decorator', 'Action' or 'Condition' (BT.CPP's NodeType names)."""
+    if isinstance(node, py_trees.composites.Composite):
+        return "Control"
+    if isinstance(node, py_trees.decorators.Decorator):
+        return "Decorator"
+    # Leaves that command a robot declare a ROLE; the others only check the blackboard.
+    return "Action" if hasattr(node, "ROLE") else "Condition"
+
+
+def main_tree_id(tree_file: Path | None, root: py_trees.behaviour.Behaviour) -> str:
+    """The file's ``main_tree_to_execute`` (or its first BehaviorTree ID), else the root's name."""
+    try:
+        doc = ET.parse(tree_file).getroot() if tree_file is not None else None
+    except (OSError, ET.ParseError):
+        doc = None
+    if doc is not None:
+        main = doc.get("main_tree_to_execute")
+        if main:
+            return main
+        first = doc.find("BehaviorTree")
+        if first is not None and first.get("ID"):
+            return first.get("ID")
+    return short_name(root)
+
+
+def tree_xml(root: py_trees.behaviour.Behaviour, tree_id: str) -> str:
+    """The tree with ``_uid`` metadata and a TreeNodesModel, as BT.CPP writes it for Groot2."""
+    doc = ET.Element("root", BTCPP_format="4")
+    bt = ET.SubElement(doc, "BehaviorTree", ID=tree_id, _fullpath="")
+    uids = node_uids(root)
+
+    def add(node: py_trees.behaviour.Behaviour, parent: ET.Element) -> None:
+        elem = ET.SubElement(
+            parent, registration_id(node), name=short_name(node), _uid=str(uids[str(node.id)])
+        )
+        for child in node.children:
+            add(child, elem)
+
+    add(root, bt)
+    models = ET.SubElement(doc, "TreeNodesModel")
+    seen: dict[str, py_trees.behaviour.Behaviour] = {}
+    for node in preorder(root):
+        seen.setdefault(registration_id(node), node)
+    for reg_id in sorted(seen):
+        node = seen[reg_id]
+        model = ET.SubElement(models, node_kind(node), ID=reg_id)
+        for direction, ports in (
+            ("input_port", getattr(node, "INPUT_PORTS", {}) or {}),
+            ("output_port", getattr(node, "OUTPUT_PORTS", {}) or {}),
+        ):
+            for port_name in sorted(ports):
+                info = ports[port_name]
+                attrs = {"name": port_name, "type": getattr(info.data_type, "__name__", str(info.data_type))}
+                default = getattr(info, "default_value", None)
+                if direction == "input_port" and default is not None:
+                    attrs["default"] = str(default)
+                port = ET.SubElement(model, direction, **attrs)
+                if getattr(info, "description", ""):
+                    port.text = info.description
+    ET.indent(doc, space="    ")
+    return ET.tostring(doc, encoding="unicode") + "\n"

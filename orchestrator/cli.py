@@ -102,6 +102,12 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("record", type=Path, help="run record directory (holds report.json)")
     pl.set_defaults(func=_plot)
 
+    rp = sub.add_parser("replay", help="step through a run record's tree log (run.btlog) in the terminal")
+    rp.add_argument("record", type=Path, help="run record directory (holds run.btlog), or a .btlog file")
+    rp.add_argument("--speed", type=float, default=10.0, help="times real time (0: no waiting; default 10)")
+    rp.add_argument("--step", action="store_true", help="one transition per Enter")
+    rp.set_defaults(func=_replay)
+
     a = sub.add_parser("agent", help="serve robots' local drivers on Zenoh")
     a.add_argument(
         "robots",
@@ -316,6 +322,13 @@ def _plot(args: argparse.Namespace) -> int:
         raise UserError(str(path), "", f"cannot read a run report: {exc}") from None
     for figure in _plots(report, args.record):
         print(figure)
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from orchestrator.groot.replay import open_record, play
+
+    play(open_record(args.record), speed=args.speed, step=args.step)
     return 0
 
 

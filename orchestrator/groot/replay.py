@@ -1,0 +1,157 @@
+"""`spotter replay DIR`: step through a run record's ``run.btlog`` in the terminal.
+
+The tree and its status transitions come from the ``.btlog`` (the file Groot2 replays); the
+feedback each leaf showed at that moment comes from ``events.jsonl`` when it is there.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import TextIO
+
+from rich.console import Console, Group
+from rich.live import Live
+from rich.text import Text
+from rich.tree import Tree
+
+from orchestrator.errors import UserError
+from orchestrator.groot.btlog import Btlog, BtlogError, LogNode, read_btlog
+from orchestrator.groot.tree_xml import STATUS_NAMES
+
+_MARKS = {0: ("·", "dim"), 1: ("▶", "yellow"), 2: ("✓", "green"), 3: ("✗", "bold red"), 4: ("-", "dim")}
+
+
+class Replay:
+    """The statuses of a logged tree after each transition, and the feedback at that time.
+
+    Args:
+        log: the parsed ``.btlog``.
+        feedback: short node name -> [(POSIX time, feedback text)] in time order.
+    """
+
+    def __init__(self, log: Btlog, feedback: dict[str, list[tuple[float, str]]] | None = None) -> None:
+        self.log = log
+        self.nodes: list[LogNode] = log.nodes()
+        self.feedback = feedback or {}
+        self.status = {n.uid: 0 for n in self.nodes}
+        self.index = 0  # transitions applied so far
+
+    @property
+    def done(self) -> bool:
+        return self.index >= len(self.log.transitions)
+
+    @property
+    def t_s(self) -> float:
+        """Seconds since the log's start at the last applied transition."""
+        return self.log.transitions[self.index - 1].t_s if self.index else 0.0
+
+    def step(self) -> None:
+        """Apply the next transition."""
+        t = self.log.transitions[self.index]
+        self.status[t.uid] = t.status
+        self.index += 1
+
+    def feedback_at(self, node: LogNode) -> str:
+        """The node's latest feedback at the current time ('' if none)."""
+        items = self.feedback.get(node.name, [])
+        i = bisect.bisect_right([t for t, _ in items], self.log.start_s + self.t_s + 1e-6)
+        return items[i - 1][1] if i else ""
+
+    def line(self) -> str:
+        """The last applied transition as a plain line."""
+        t = self.log.transitions[self.index - 1]
+        node = next(n for n in self.nodes if n.uid == t.uid)
+        text = f"+{t.t_s:9.3f} s  {'  ' * node.depth}{node.name} {STATUS_NAMES.get(t.status, t.status)}"
+        fb = self.feedback_at(node) if t.status == 1 else ""
+        return text + (f": {fb}" if fb else "")
+
+    def render(self) -> Group:
+        """The tree with each node's status (and a running leaf's feedback) at the current time."""
+        n = len(self.log.transitions)
+        total = self.log.transitions[-1].t_s if n else 0.0
+        header = Text(f"replay  +{self.t_s:.3f} s of {total:.3f} s   transition {self.index}/{n}", "cyan")
+        trees: dict[int, Tree] = {}
+        top: Tree | None = None
+        for node in self.nodes:
+            mark, style = _MARKS.get(self.status[node.uid], ("?", ""))
+            label = Text.assemble((mark + " ", style), (node.name, ""), (f"  {node.tag}", "dim"))
+            if self.status[node.uid] == 1 and not any(n.parent == node.uid for n in self.nodes):
+                fb = self.feedback_at(node)
+                if fb:
+                    label.append(f"  {fb}", "yellow")
+            parent = trees.get(node.parent)
+            trees[node.uid] = parent.add(label) if parent is not None else Tree(label)
+            top = top or trees[node.uid]
+        return Group(header, top if top is not None else Text("(empty tree)"))
+
+
+def load_feedback(events_path: Path) -> dict[str, list[tuple[float, str]]]:
+    """Feedback per short node name from ``events.jsonl`` (status and feedback events)."""
+    out: dict[str, list[tuple[float, str]]] = {}
+    if not events_path.exists():
+        return out
+    for line in events_path.read_text().splitlines():
+        try:
+            e = json.loads(line)
+        except ValueError:
+            continue  # a line cut by a crash; the rest still replays
+        if e.get("type") in ("status", "feedback") and e.get("feedback"):
+            out.setdefault(str(e["node"]).rsplit(".", 1)[-1], []).append((float(e["t"]), str(e["feedback"])))
+    return out
+
+
+def open_record(record: Path) -> Replay:
+    """The replay of a run record directory (or of a ``.btlog`` file itself).
+
+    Raises:
+        UserError: no ``.btlog`` there, or not a FileLogger2 file.
+    """
+    path = record if record.suffix == ".btlog" else record / "run.btlog"
+    if not path.exists():
+        raise UserError(str(path), "", "no .btlog here (run records written by `spotter run` have run.btlog)")
+    try:
+        log = read_btlog(path)
+    except (OSError, BtlogError) as exc:
+        raise UserError(str(path), "", str(exc).removeprefix(f"{path}: ")) from None
+    return Replay(log, load_feedback(path.parent / "events.jsonl"))
+
+
+def play(
+    replay: Replay,
+    *,
+    speed: float = 10.0,
+    step: bool = False,
+    stream: TextIO | None = None,
+    read_key: Callable[[], str] = lambda: sys.stdin.readline(),
+) -> None:
+    """Play the replay: in place on a terminal (paced by ``speed``, or one transition per Enter
+    with ``step``; 'q' quits), as plain lines elsewhere."""
+    stream = stream or sys.stdout
+    if not stream.isatty():
+        while not replay.done:
+            replay.step()
+            print(replay.line(), file=stream)
+        return
+    console = Console(file=stream)
+    with Live(replay.render(), console=console, auto_refresh=False) as live:
+        started, t0 = time.monotonic(), 0.0
+        while not replay.done:
+            replay.step()
+            if step:
+                hint = Text("Enter: next transition, q then Enter: quit", "dim")
+                live.update(Group(replay.render(), hint), refresh=True)
+                if read_key().strip().lower() == "q":
+                    return
+                continue
+            if speed > 0:
+                wait = (replay.t_s - t0) / speed - (time.monotonic() - started)
+                if wait > 0:
+                    live.update(replay.render(), refresh=True)
+                    time.sleep(min(wait, 2.0))  # long idle stretches are shortened to 2 s
+                    started, t0 = time.monotonic(), replay.t_s
+            live.update(replay.render(), refresh=True)

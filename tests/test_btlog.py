@@ -1,0 +1,80 @@
+"""Run records carry a .btlog in BT.CPP's FileLogger2 format, as BT.CPP itself writes it."""
+
+import json
+import re
+import time
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from orchestrator.cli import main
+from orchestrator.groot.btlog import BtlogError, read_btlog
+from tests.stub_tree import REPO
+
+TREES = sorted((REPO / "trees").glob("*.xml"))
+
+
+def _run(tmp_path, tree):
+    rec = tmp_path / "rec"
+    assert main(["run", str(tree), "--stub", "--rate", "0", "--quiet", "--record", str(rec)]) == 0
+    return rec
+
+
+def _structure(xml: str) -> list[tuple[int, str, str]]:
+    """(uid, tag, name) of every node of the main tree, from a FileLogger2 header's XML."""
+    bt = ET.fromstring(xml).find("BehaviorTree")
+    return [(int(e.get("_uid")), e.tag, e.get("name")) for e in bt.iter() if e.get("_uid")]
+
+
+def test_the_record_s_btlog_reads_back_with_the_run_s_status_changes_in_order(tmp_path):
+    rec = _run(tmp_path, REPO / "trees" / "cooperative_pick_place.xml")
+    log = read_btlog(rec / "run.btlog")
+    names = {n.uid: n.name for n in log.nodes()}
+    codes = {"RUNNING": 1, "SUCCESS": 2, "FAILURE": 3, "INVALID": 0}
+    events = [json.loads(line) for line in (rec / "events.jsonl").read_text().splitlines()]
+    seen, expected = set(), []
+    for e in events:
+        if e["type"] != "status":
+            continue
+        first = e["node"] not in seen
+        seen.add(e["node"])
+        if not (first and e["status"] == "INVALID"):  # a node first seen idle did not change
+            expected.append((e["node"].rsplit(".", 1)[-1], codes[e["status"]]))
+    assert [(names[t.uid], t.status) for t in log.transitions] == expected
+    times = [t.t_s for t in log.transitions]
+    assert times == sorted(times) and abs(log.start_s - time.time()) < 120
+    assert log.transitions[-1].status == 2 and names[log.transitions[-1].uid] == "cooperative_pick_place"
+
+
+@pytest.mark.parametrize("tree", TREES, ids=lambda p: p.name)
+def test_header_numbers_and_names_nodes_as_bt_cpp_s_own_file_logger_does(tmp_path, tree):
+    bt = pytest.importorskip("behaviortreepy")
+    from behaviours.leaves import LEAVES
+
+    rec = _run(tmp_path, tree)
+    ours = _structure(read_btlog(rec / "run.btlog").xml)
+
+    # BT.CPP's FileLogger2 on the same tree (leaves registered without ports, so the ports go).
+    text = re.sub(
+        r'\s(?!name=|ID=|BTCPP_format=|main_tree_to_execute=)[A-Za-z_]+="[^"]*"', "", tree.read_text()
+    )
+    factory = bt.BehaviorTreeFactory()
+    for tag in LEAVES:
+        register = factory.register_simple_condition if tag == "CheckFlag" else factory.register_simple_action
+        register(tag, lambda node: bt.NodeStatus.SUCCESS)
+    reference = tmp_path / "reference.btlog"
+    logger = bt.FileLogger(factory.create_tree_from_text(text), str(reference))
+    logger.flush()
+    del logger  # the destructor joins BT.CPP's writer thread and closes the file
+    theirs = read_btlog(reference)
+    assert ours == _structure(theirs.xml)
+    assert ET.fromstring(theirs.xml).find("BehaviorTree").get("ID") == (
+        ET.fromstring(read_btlog(rec / "run.btlog").xml).find("BehaviorTree").get("ID")
+    )
+
+
+def test_a_file_that_is_not_a_btlog_is_refused_naming_it(tmp_path):
+    bad = tmp_path / "x.btlog"
+    bad.write_bytes(b"not a log at all")
+    with pytest.raises(BtlogError, match=r"x\.btlog: not a BT\.CPP FileLogger2 log"):
+        read_btlog(bad)

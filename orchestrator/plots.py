@@ -32,7 +32,8 @@ def wrap_angles_deg(angles: list[float]) -> list[float]:
     a = [x % 360.0 for x in angles]
     b = [(x + 180.0) % 360.0 - 180.0 for x in angles]
     span = lambda xs: max(xs) - min(xs) if xs else 0.0  # noqa: E731
-    return b if span(b) < span(a) else a
+    # On a tie (a single view, or views a half-turn apart) prefer [-180, 180) unless they spread wide.
+    return b if span(b) < span(a) or (span(b) == span(a) and span(a) < 180.0) else a
 
 
 def decision_rule_text(search: dict) -> str:
@@ -90,7 +91,9 @@ def plot_d_by_view(report: dict, path: Path, *, title: str = "") -> Path:
                 )
         for a, dv, v in zip(alphas, d, views):
             ax.annotate(f"n={v['n_samples']}", (a, dv), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        ax.set_xticks(sorted(set(round(a, 1) for a in alphas)) if len(views) <= 12 else ax.get_xticks())
+        if len(views) <= 12:
+            ax.set_xticks(sorted(set(round(a, 1) for a in alphas)))
+        ax.set_xlim(min(alphas) - 10.0, max(alphas) + 10.0)
     degenerate = [v for v in all_views if "d_optimality" not in v]
     for v in degenerate:
         ax.axvline(wrap_angles_deg([v["alpha_deg"]])[0], color="grey", linestyle=":", linewidth=1)
@@ -135,7 +138,7 @@ def plot_shape_errors(report: dict, path: Path) -> Path | None:
     if not dims or not views:
         return None
     alphas = wrap_angles_deg([v["alpha_deg"] for v in views])
-    labels = [f"{a:g}°\nn={v['n_samples']}" for a, v in zip(alphas, views)]
+    labels = [f"{a:.1f}°\nn={v['n_samples']}" for a, v in zip(alphas, views)]
     centre = truth.get("centre_m")
     with_centre = centre is not None and all("centre_global_percentiles_m" in v for v in views)
     panels = 4 if with_centre else 3
@@ -331,7 +334,7 @@ def plot_map(report: dict, path: Path) -> Path:
         )
         for v, x, y in views:
             ax.annotate(
-                f"{wrap_angles_deg([v['alpha_deg']])[0]:g}°\nD={v['d_optimality']:.2g}",
+                f"{wrap_angles_deg([v['alpha_deg']])[0]:.0f}°\nD={v['d_optimality']:.2g}",
                 (x, y),
                 textcoords="offset points",
                 xytext=(7, -14),
@@ -340,7 +343,7 @@ def plot_map(report: dict, path: Path) -> Path:
         fig.colorbar(sc, ax=ax, label="D-optimality (cm$^{-6}$)", shrink=0.7)
     ax.set_aspect("equal")
     ax.autoscale_view()
-    ax.margins(0.1)
+    ax.margins(0.15)
     ax.set_xlabel("x (m, map frame)")
     ax.set_ylabel("y (m, map frame)")
     ax.grid(alpha=0.3)

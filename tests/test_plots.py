@@ -49,3 +49,7 @@ def test_every_run_record_has_a_map_with_the_robots_paths_and_the_spots(tmp_path
     assert len(placed) == len(report["viewpoints"])
     (rec / "map.png").unlink()
     assert plot_map(report, rec / "map.png").exists()
+
+
+def test_a_single_view_just_short_of_a_full_turn_is_shown_as_a_small_negative_angle():
+    assert wrap_angles_deg([358.757]) == pytest.approx([-1.243])

@@ -69,6 +69,14 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--time-scale", type=float, default=10.0, help="--sim: simulated seconds per wall second")
     r.add_argument("--quiet", action="store_true", help="print only the outcome")
     r.add_argument(
+        "--groot",
+        type=int,
+        nargs="?",
+        const=1667,
+        metavar="PORT",
+        help="serve the running tree to Groot2 / btview over ZeroMQ on PORT and PORT+1 (default 1667)",
+    )
+    r.add_argument(
         "--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)"
     )
     r.set_defaults(func=_run)
@@ -208,7 +216,9 @@ def _run(args: argparse.Namespace) -> int:
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
     tree = load_run_tree(args.tree, site)
     display = make_display(quiet=args.quiet, title=f"{args.tree.name} ({_mode(args)})")
-    run_kwargs = dict(record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=display)
+    run_kwargs = dict(
+        record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=display, groot_port=args.groot
+    )
     try:
         if args.stub and not args.sim:
             if not args.quiet:

@@ -71,7 +71,7 @@ class EventLog:
         self._feedback_period_s = feedback_period_s
         self._last_feedback: dict[str, tuple[float, Any]] = {}
         self._last_pose_t = 0.0
-        self._btlog: Any = None
+        self._sinks: list[Any] = []
         self.paths: dict[str, list[list[float]]] = {}
         self._tick = 0
         self._pending: list[dict] = []
@@ -89,9 +89,10 @@ class EventLog:
 
         return _StatusVisitor()
 
-    def attach_btlog(self, writer: Any) -> None:
-        """Also write each status change to a ``.btlog`` (an ``orchestrator.groot.btlog.BtlogWriter``)."""
-        self._btlog = writer
+    def attach(self, sink: Any) -> None:
+        """Also pass each status transition to ``sink`` (``transition(node, status, t_s)``, ``flush()``,
+        ``close()``): the ``.btlog`` writer, the Groot2 publisher."""
+        self._sinks.append(sink)
 
     def begin_tick(self, tick: int) -> None:
         self._tick = tick
@@ -133,8 +134,9 @@ class EventLog:
         self._last_status[key] = status
         now = time.time()
         # BT.CPP logs transitions only: a node first seen idle has not changed.
-        if self._btlog is not None and not (first and node.status is py_trees.common.Status.INVALID):
-            self._btlog.transition(node, node.status, now)
+        if not (first and node.status is py_trees.common.Status.INVALID):
+            for sink in self._sinks:
+                sink.transition(node, node.status, now)
         event = {
             "t": now,
             "tick": self._tick,
@@ -206,13 +208,13 @@ class EventLog:
 
     def flush(self) -> None:
         self._file.flush()
-        if self._btlog is not None:
-            self._btlog.flush()
+        for sink in self._sinks:
+            sink.flush()
 
     def close(self) -> None:
         self._file.close()
-        if self._btlog is not None:
-            self._btlog.close()
+        for sink in self._sinks:
+            sink.close()
 
     def _write(self, event: dict) -> None:
         self._file.write(json.dumps(event) + "\n")

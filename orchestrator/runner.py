@@ -14,6 +14,7 @@ from py_trees.common import Status
 
 from behaviours.context import RunReport
 from orchestrator.groot.btlog import BtlogWriter
+from orchestrator.groot.publisher import Groot2Publisher
 from orchestrator.groot.tree_xml import main_tree_id
 from orchestrator.run_record import EventLog, build_report, write_report
 from orchestrator.site import Site
@@ -71,6 +72,7 @@ def run_tree(
     extra_report: Mapping[str, Any] | None = None,
     on_tick: Callable[[int, py_trees.behaviour.Behaviour, list[dict], RunReport], None] | None = None,
     health_check: Callable[[], str] | None = None,
+    groot_port: int | None = None,
 ) -> RunResult:
     """Load, set up and tick a tree; write the run record whatever happens.
 
@@ -86,6 +88,8 @@ def run_tree(
         on_tick: called after each tick with (tick, root, status-change events, report).
         health_check: called before each tick; a non-empty answer (e.g. a robot vanished)
             halts the tree, stops every robot and fails the run with that reason.
+        groot_port: serve the tree's status over ZeroMQ on this port (and port + 1) as BT.CPP's
+            Groot2Publisher does, for Groot2 and btview.
 
     Raises:
         UserError: a problem in the tree file (before anything runs or is recorded).
@@ -101,7 +105,10 @@ def run_tree(
     bt = py_trees.trees.BehaviourTree(root)
     bt.add_visitor(events.visitor())
     # Groot2 replays this file: the tree as BT.CPP writes it, then every status transition.
-    events.attach_btlog(BtlogWriter(record_dir / "run.btlog", root, main_tree_id(Path(tree_path), root)))
+    tree_id = main_tree_id(Path(tree_path), root)
+    events.attach(BtlogWriter(record_dir / "run.btlog", root, tree_id))
+    if groot_port is not None:  # Groot2 and btview attach to this as to BT.CPP's Groot2Publisher
+        events.attach(Groot2Publisher(root, tree_id, port=groot_port))
     py_trees.blackboard.Blackboard.enable_activity_stream(maximum_size=100_000)
     ticks, outcome, reason = 0, "FAILURE", ""
     started = time.time()

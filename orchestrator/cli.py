@@ -110,6 +110,11 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("record", type=Path, help="run record directory (holds report.json)")
     pl.set_defaults(func=_plot)
 
+    sc = sub.add_parser("schema", help="write the JSON Schema of a file format (for editors and validators)")
+    sc.add_argument("format", choices=["site"], help="site: the site file")
+    sc.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
+    sc.set_defaults(func=_schema)
+
     rp = sub.add_parser("replay", help="step through a run record's tree log (run.btlog) in the terminal")
     rp.add_argument("record", type=Path, help="run record directory (holds run.btlog), or a .btlog file")
     rp.add_argument("--speed", type=float, default=10.0, help="times real time (0: no waiting; default 10)")
@@ -332,6 +337,26 @@ def _plot(args: argparse.Namespace) -> int:
         raise UserError(str(path), "", f"cannot read a run report: {exc}") from None
     for figure in _plots(report, args.record):
         print(figure)
+    return 0
+
+
+def site_schema() -> dict:
+    """The site file's JSON Schema (draft 2020-12), from the pydantic model that validates it."""
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **Site.model_json_schema()}
+
+
+def _schema(args: argparse.Namespace) -> int:
+    import json
+
+    text = json.dumps(site_schema(), indent=2) + "\n"
+    if args.output is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        args.output.write_text(text)
+    except OSError as exc:
+        raise UserError(str(args.output), "", f"cannot write the schema: {exc.strerror}") from None
+    print(f"spotter: site file schema written to {args.output}")
     return 0
 
 

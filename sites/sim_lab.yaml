@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=site.schema.json
 # The simulated lab of the paper's third experiment (Kameyama et al. 2025, §5.3).
 # Global frame 'map'; metres and radians throughout.
 name: sim_lab
@@ -23,7 +24,7 @@ placement_spots:
 calibration:
   # The paper's threshold. `spotter calibrate --sim` (seed 0, bottle, 0/30/60/90 deg, 1000 samples)
   # measured D = 1.26e6, 5.29e5, 2.05e5, 4.07e5 cm^-6 here and suggested 7.1e5: the same scale.
-  d_threshold_cm6: 1.0e6
+  d_threshold_cm6: 1.0e+6  # the sign makes it a number in YAML 1.1 readers too (PyYAML), not only 1.2 (editors)
 zenoh:
   prefix: spotter
   router: tcp/127.0.0.1:7447   # the orchestrator listens here; agents connect as clients

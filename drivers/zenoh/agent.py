@@ -28,6 +28,7 @@ from drivers.zenoh.wire import (
     RobotInfo,
     RobotState,
     WireError,
+    decode_result,
     dump,
     encode_result,
     json_encoding,
@@ -180,8 +181,14 @@ class RobotAgent:
                         encoding=json_encoding("ErrorReply"),
                     )
                     return
-                if handle is not None:
-                    handle.cancel()
+                if handle is None:  # finished before the cancel came: say how, do not pretend to cancel
+                    ended = self._final_state(goal_id)
+                    query.reply_err(
+                        dump(ErrorReply(error=f"goal '{goal_id}' already ended {ended}")),
+                        encoding=json_encoding("ErrorReply"),
+                    )
+                    return
+                handle.cancel()
                 query.reply(
                     query.key_expr,
                     dump(GoalAccepted(goal_id=goal_id)),
@@ -281,6 +288,17 @@ class RobotAgent:
             while len(self._results) > KEPT_RESULTS:
                 self._results.popitem(last=False)
         self.session.put(self.keys.goal(goal_id, "result"), payload, encoding=enc)
+
+    def _final_state(self, goal_id: str) -> str:
+        with self._lock:
+            kept = self._results.get(goal_id)
+        if kept is None:
+            return "(result no longer kept)"
+        payload, enc = kept
+        try:
+            return decode_result(payload, enc, object)[1].state.value
+        except WireError:
+            return "unknown"
 
     def _publish_state(self) -> None:
         while not self._stop.wait(self.state_period_s):

@@ -1,0 +1,35 @@
+"""`spotter schema site`: a JSON Schema editors can check site files with, shipped beside them."""
+
+import json
+
+import jsonschema
+import pytest
+import yaml
+
+from orchestrator.cli import main, site_schema
+from tests.stub_tree import REPO, SIM_LAB
+
+SHIPPED = REPO / "sites" / "site.schema.json"
+
+
+def test_the_command_writes_the_schema_of_the_model_that_validates_site_files(tmp_path, capsys):
+    out = tmp_path / "site.schema.json"
+    assert main(["schema", "site", "-o", str(out)]) == 0
+    schema = json.loads(out.read_text())
+    assert schema == site_schema() and "robots" in schema["properties"]
+
+
+def test_the_shipped_schema_is_current_and_every_shipped_site_points_editors_at_it():
+    # Regenerate with `spotter schema site -o sites/site.schema.json` after changing orchestrator/site.py.
+    assert json.loads(SHIPPED.read_text()) == site_schema()
+    for site in (REPO / "sites").glob("*.yaml"):
+        assert site.read_text().splitlines()[0] == "# yaml-language-server: $schema=site.schema.json", site
+
+
+def test_the_shipped_site_validates_and_a_misspelt_key_does_not():
+    site = yaml.safe_load(SIM_LAB.read_text())
+    jsonschema.validate(site, site_schema())
+    robot = next(iter(site["robots"]))
+    site["robots"][robot]["rol"] = site["robots"][robot].pop("role")
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(site, site_schema())

@@ -111,7 +111,11 @@ def _parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=_plot)
 
     sc = sub.add_parser("schema", help="write the JSON Schema of a file format (for editors and validators)")
-    sc.add_argument("format", choices=["site"], help="site: the site file")
+    sc.add_argument(
+        "format",
+        choices=["site", "protocol"],
+        help="site: the site file's JSON Schema; protocol: the wire messages' field tables (markdown)",
+    )
     sc.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
     sc.set_defaults(func=_schema)
 
@@ -348,7 +352,12 @@ def site_schema() -> dict:
 def _schema(args: argparse.Namespace) -> int:
     import json
 
-    text = json.dumps(site_schema(), indent=2) + "\n"
+    if args.format == "protocol":
+        from orchestrator.protocol_doc import field_tables
+
+        text = field_tables() + "\n"
+    else:
+        text = json.dumps(site_schema(), indent=2) + "\n"
     if args.output is None:
         sys.stdout.write(text)
         return 0
@@ -356,7 +365,7 @@ def _schema(args: argparse.Namespace) -> int:
         args.output.write_text(text)
     except OSError as exc:
         raise UserError(str(args.output), "", f"cannot write the schema: {exc.strerror}") from None
-    print(f"spotter: site file schema written to {args.output}")
+    print(f"spotter: {args.format} schema written to {args.output}")
     return 0
 
 

@@ -1,4 +1,4 @@
-"""`spotter schema site`: a JSON Schema editors can check site files with, shipped beside them."""
+"""Contracts a third party can use: the site file's JSON Schema, the protocol document's field tables."""
 
 import json
 
@@ -33,3 +33,12 @@ def test_the_shipped_site_validates_and_a_misspelt_key_does_not():
     site["robots"][robot]["rol"] = site["robots"][robot].pop("role")
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(site, site_schema())
+
+
+def test_protocol_doc_lists_the_fields_the_wire_models_accept():
+    from orchestrator.protocol_doc import field_tables
+
+    # Regenerate with `spotter schema protocol` after changing a wire model.
+    doc = (REPO / "docs" / "protocol.md").read_text()
+    assert field_tables() in doc
+    assert "| `n` | int | yes | >= 1, <= 100000 |" in doc

@@ -72,10 +72,13 @@ class _Base:
 
     def __init__(self) -> None:
         self.started = time.monotonic()
+        self._ticked = False
         self.running_since: dict[str, float] = {}
 
     def _track(self, root: py_trees.behaviour.Behaviour) -> None:
         now = time.monotonic()
+        if not self._ticked:  # the run's clock starts at its first tick, not while robots connect
+            self._ticked, self.started = True, now
         for node in root.iterate():
             key = str(node.id)
             if node.status is Status.RUNNING:

@@ -6,6 +6,7 @@ import struct
 import time
 import xml.etree.ElementTree as ET
 
+import py_trees
 import pytest
 import zmq
 
@@ -168,3 +169,29 @@ def test_replies_match_bt_cpp_s_own_publisher_for_the_same_tree():
         b.close()
         ours.close()
         del theirs
+
+
+def test_btview_a_groot2_terminal_monitor_reads_the_tree_and_its_statuses(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    btview = Path(sys.executable).parent / "btview"
+    if not btview.exists():
+        pytest.skip("btview (a dev dependency) is not installed")
+    root = load_run_tree(PAPER_TREE, load_site(SIM_LAB)).root
+    port = _free_pair()
+    publisher = Groot2Publisher(root, "PaperOriginal", port=port)
+    try:
+        sweep = next(n for n in root.iterate() if n.name.endswith("sweep_viewpoints"))
+        publisher.transition(sweep, py_trees.common.Status.RUNNING, time.time())
+        out = subprocess.run(
+            [str(btview), "snapshot", "-p", str(port), "--no-color", "--timeout", "5"],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        ).stdout
+    finally:
+        publisher.close()
+    assert re.search(r"sweep_viewpoints \[SweepViewpoints\]\s+▶ RUNNING", out), out
+    assert re.search(r"detect_target \[DetectTarget\]\s+· IDLE", out), out

@@ -277,7 +277,8 @@ def plot_map(report: dict, path: Path) -> Path:
             f"spot {name}" + (f" ({occ})" if occ else "") + (" chosen" if chosen else ""),
             (x, y),
             textcoords="offset points",
-            xytext=(6, 6),
+            xytext=(-8, 6),
+            ha="right",  # spots sit near the map's edge: label inwards
             fontsize=7,
         )
     colours = {"monitor": "tab:blue", "manipulator": "tab:orange"}
@@ -326,7 +327,7 @@ def plot_map(report: dict, path: Path) -> Path:
             [y for _, _, y in views],
             c=d,
             cmap="viridis",
-            norm=LogNorm(vmin=min(d), vmax=max(d) if max(d) > min(d) else min(d) * 10),
+            norm=LogNorm(vmin=min(d), vmax=max(d)) if max(d) > min(d) else LogNorm(d[0] / 3, d[0] * 3),
             s=90,
             edgecolor="black",
             zorder=5,

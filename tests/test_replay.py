@@ -41,3 +41,14 @@ def test_step_mode_shows_the_tree_after_each_transition_and_quits_on_q(tmp_path)
 def test_replay_of_a_directory_without_a_log_exits_2_naming_the_file(tmp_path, capsys):
     assert main(["replay", str(tmp_path)]) == 2
     assert f"{tmp_path / 'run.btlog'}: no .btlog here" in capsys.readouterr().err
+
+
+def test_a_running_leaf_shows_the_feedback_it_had_at_the_replayed_time(tmp_path):
+    replay = open_record(_record(tmp_path))
+    sweep = next(n for n in replay.nodes if n.name == "sweep_viewpoints")
+    t0 = replay.log.start_s
+    replay.feedback = {"sweep_viewpoints": [(t0 + 1.0, "10/1000 samples"), (t0 + 2.0, "20/1000 samples")]}
+    replay.clock_s = 1.5
+    assert replay.feedback_at(sweep) == "10/1000 samples"
+    replay.clock_s = 2.5
+    assert replay.feedback_at(sweep) == "20/1000 samples"

@@ -23,6 +23,8 @@ from orchestrator.errors import UserError
 from orchestrator.groot.btlog import Btlog, BtlogError, LogNode, read_btlog
 from orchestrator.groot.tree_xml import STATUS_NAMES
 
+FRAME_S = 0.1  # replay redraw period, wall seconds
+MAX_GAP_S = 5.0  # longest wall time spent between two transitions
 _MARKS = {0: ("·", "dim"), 1: ("▶", "yellow"), 2: ("✓", "green"), 3: ("✗", "bold red"), 4: ("-", "dim")}
 
 
@@ -40,6 +42,7 @@ class Replay:
         self.feedback = feedback or {}
         self.status = {n.uid: 0 for n in self.nodes}
         self.index = 0  # transitions applied so far
+        self.clock_s = 0.0  # replayed time since the log's start; feedback is shown as of then
 
     @property
     def done(self) -> bool:
@@ -50,16 +53,22 @@ class Replay:
         """Seconds since the log's start at the last applied transition."""
         return self.log.transitions[self.index - 1].t_s if self.index else 0.0
 
+    @property
+    def next_t_s(self) -> float:
+        """Time of the next transition (the last one's when done)."""
+        return self.log.transitions[min(self.index, len(self.log.transitions) - 1)].t_s
+
     def step(self) -> None:
-        """Apply the next transition."""
+        """Apply the next transition (and move the clock to it)."""
         t = self.log.transitions[self.index]
         self.status[t.uid] = t.status
         self.index += 1
+        self.clock_s = max(self.clock_s, t.t_s)
 
     def feedback_at(self, node: LogNode) -> str:
         """The node's latest feedback at the current time ('' if none)."""
         items = self.feedback.get(node.name, [])
-        i = bisect.bisect_right([t for t, _ in items], self.log.start_s + self.t_s + 1e-6)
+        i = bisect.bisect_right([t for t, _ in items], self.log.start_s + self.clock_s + 1e-6)
         return items[i - 1][1] if i else ""
 
     def line(self) -> str:
@@ -74,7 +83,7 @@ class Replay:
         """The tree with each node's status (and a running leaf's feedback) at the current time."""
         n = len(self.log.transitions)
         total = self.log.transitions[-1].t_s if n else 0.0
-        header = Text(f"replay  +{self.t_s:.3f} s of {total:.3f} s   transition {self.index}/{n}", "cyan")
+        header = Text(f"replay  +{self.clock_s:.3f} s of {total:.3f} s   transition {self.index}/{n}", "cyan")
         trees: dict[int, Tree] = {}
         top: Tree | None = None
         for node in self.nodes:
@@ -129,8 +138,9 @@ def play(
     stream: TextIO | None = None,
     read_key: Callable[[], str] = lambda: sys.stdin.readline(),
 ) -> None:
-    """Play the replay: in place on a terminal (paced by ``speed``, or one transition per Enter
-    with ``step``; 'q' quits), as plain lines elsewhere."""
+    """Play the replay: in place on a terminal (``speed`` times real time, gaps squeezed to at
+    most ``MAX_GAP_S``; or one transition per Enter with ``step``, 'q' quits), as plain lines
+    elsewhere."""
     stream = stream or sys.stdout
     if not stream.isatty():
         while not replay.done:
@@ -139,7 +149,6 @@ def play(
         return
     console = Console(file=stream)
     with Live(replay.render(), console=console, auto_refresh=False) as live:
-        started, t0 = time.monotonic(), 0.0
         while not replay.done:
             replay.step()
             if step:
@@ -148,10 +157,13 @@ def play(
                 if read_key().strip().lower() == "q":
                     return
                 continue
-            if speed > 0:
-                wait = (replay.t_s - t0) / speed - (time.monotonic() - started)
-                if wait > 0:
-                    live.update(replay.render(), refresh=True)
-                    time.sleep(min(wait, 2.0))  # long idle stretches are shortened to 2 s
-                    started, t0 = time.monotonic(), replay.t_s
             live.update(replay.render(), refresh=True)
+            if speed > 0 and not replay.done:
+                # Run the clock to the next transition, redrawing so running leaves' feedback
+                # (frames sampled, metres to go) moves; a long gap is squeezed into MAX_GAP_S.
+                gap = replay.next_t_s - replay.clock_s
+                rate = max(speed, gap / MAX_GAP_S)
+                while replay.clock_s < replay.next_t_s:
+                    time.sleep(FRAME_S)
+                    replay.clock_s = min(replay.next_t_s, replay.clock_s + FRAME_S * rate)
+                    live.update(replay.render(), refresh=True)

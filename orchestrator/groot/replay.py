@@ -12,10 +12,11 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from rich.console import Console, Group
 from rich.live import Live
+from rich.progress_bar import ProgressBar
 from rich.text import Text
 from rich.tree import Tree
 
@@ -36,10 +37,16 @@ class Replay:
         feedback: short node name -> [(POSIX time, feedback text)] in time order.
     """
 
-    def __init__(self, log: Btlog, feedback: dict[str, list[tuple[float, str]]] | None = None) -> None:
+    def __init__(
+        self,
+        log: Btlog,
+        feedback: dict[str, list[tuple[float, str]]] | None = None,
+        progress: dict[str, list[tuple[float, float | None]]] | None = None,
+    ) -> None:
         self.log = log
         self.nodes: list[LogNode] = log.nodes()
         self.feedback = feedback or {}
+        self.progress = progress or {}  # short node name -> [(POSIX time, fraction done or None)]
         self.status = {n.uid: 0 for n in self.nodes}
         self.index = 0  # transitions applied so far
         self.clock_s = 0.0  # replayed time since the log's start; feedback is shown as of then
@@ -67,9 +74,15 @@ class Replay:
 
     def feedback_at(self, node: LogNode) -> str:
         """The node's latest feedback at the current time ('' if none)."""
-        items = self.feedback.get(node.name, [])
+        return self._at(self.feedback.get(node.name, [])) or ""
+
+    def progress_at(self, node: LogNode) -> float | None:
+        """The fraction done of the node's command at the current time, if it reported one."""
+        return self._at(self.progress.get(node.name, []))
+
+    def _at(self, items: list[tuple[float, Any]]) -> Any:
         i = bisect.bisect_right([t for t, _ in items], self.log.start_s + self.clock_s + 1e-6)
-        return items[i - 1][1] if i else ""
+        return items[i - 1][1] if i else None
 
     def line(self) -> str:
         """The last applied transition as a plain line."""
@@ -93,6 +106,9 @@ class Replay:
                 fb = self.feedback_at(node)
                 if fb:
                     label.append(f"  {fb}", "yellow")
+                fraction = self.progress_at(node)
+                if fraction is not None:
+                    label = Group(label, ProgressBar(total=1.0, completed=fraction, width=30))
             parent = trees.get(node.parent)
             trees[node.uid] = parent.add(label) if parent is not None else Tree(label)
             top = top or trees[node.uid]
@@ -101,17 +117,27 @@ class Replay:
 
 def load_feedback(events_path: Path) -> dict[str, list[tuple[float, str]]]:
     """Feedback per short node name from ``events.jsonl`` (status and feedback events)."""
+    return _load(events_path)[0]
+
+
+def _load(events_path: Path) -> tuple[dict[str, list[tuple[float, str]]], dict[str, list[tuple[float, Any]]]]:
     out: dict[str, list[tuple[float, str]]] = {}
+    progress: dict[str, list[tuple[float, Any]]] = {}
     if not events_path.exists():
-        return out
+        return out, progress
     for line in events_path.read_text().splitlines():
         try:
             e = json.loads(line)
         except ValueError:
             continue  # a line cut by a crash; the rest still replays
-        if e.get("type") in ("status", "feedback") and e.get("feedback"):
-            out.setdefault(str(e["node"]).rsplit(".", 1)[-1], []).append((float(e["t"]), str(e["feedback"])))
-    return out
+        if e.get("type") not in ("status", "feedback"):
+            continue
+        name = str(e["node"]).rsplit(".", 1)[-1]
+        if e.get("feedback"):
+            out.setdefault(name, []).append((float(e["t"]), str(e["feedback"])))
+        fraction = (e.get("progress") or {}).get("fraction") if e["type"] == "feedback" else None
+        progress.setdefault(name, []).append((float(e["t"]), fraction))
+    return out, progress
 
 
 def open_record(record: Path) -> Replay:
@@ -127,7 +153,8 @@ def open_record(record: Path) -> Replay:
         log = read_btlog(path)
     except (OSError, BtlogError) as exc:
         raise UserError(str(path), "", str(exc).removeprefix(f"{path}: ")) from None
-    return Replay(log, load_feedback(path.parent / "events.jsonl"))
+    feedback, progress = _load(path.parent / "events.jsonl")
+    return Replay(log, feedback, progress)
 
 
 def play(

@@ -353,9 +353,12 @@ def _schema(args: argparse.Namespace) -> int:
     import json
 
     if args.format == "protocol":
-        from orchestrator.protocol_doc import field_tables
+        from orchestrator.protocol_doc import BEGIN, END, field_tables
 
         text = field_tables() + "\n"
+        old = args.output.read_text() if args.output is not None and args.output.exists() else ""
+        if BEGIN in old and END in old:  # a document holding the tables: replace them in place
+            text = old[: old.index(BEGIN)] + field_tables() + old[old.index(END) + len(END) :]
     else:
         text = json.dumps(site_schema(), indent=2) + "\n"
     if args.output is None:

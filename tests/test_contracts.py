@@ -38,7 +38,16 @@ def test_the_shipped_site_validates_and_a_misspelt_key_does_not():
 def test_protocol_doc_lists_the_fields_the_wire_models_accept():
     from orchestrator.protocol_doc import field_tables
 
-    # Regenerate with `spotter schema protocol` after changing a wire model.
+    # After changing a wire model: `spotter schema protocol -o docs/protocol.md` (replaces the tables).
     doc = (REPO / "docs" / "protocol.md").read_text()
     assert field_tables() in doc
     assert "| `n` | int | yes | >= 1, <= 100000 |" in doc
+
+
+def test_schema_protocol_replaces_the_tables_in_a_document_and_keeps_the_rest(tmp_path, capsys):
+    from orchestrator.protocol_doc import BEGIN, END, field_tables
+
+    doc = tmp_path / "protocol.md"
+    doc.write_text(f"# Title\n\n{BEGIN}\nstale\n{END}\n\nmore prose\n")
+    assert main(["schema", "protocol", "-o", str(doc)]) == 0
+    assert doc.read_text() == f"# Title\n\n{field_tables()}\n\nmore prose\n"

@@ -104,6 +104,7 @@ class PlainPrinter(_Base):
         self.stream = stream or sys.stdout
         self.views_printed = 0
         self._last_progress: dict[str, float] = {}
+        self._seen: set[str] = set()
 
     def _line(self, text: str) -> None:
         stamp = time.strftime("%H:%M:%S")
@@ -115,6 +116,10 @@ class PlainPrinter(_Base):
         self._track(root)
         by_id = {n.name: n for n in root.iterate()}
         for e in changes:
+            first = e["node"] not in self._seen
+            self._seen.add(e["node"])
+            if first and e["status"] == "INVALID":
+                continue  # a node first seen idle has not changed; BT.CPP's loggers skip it too
             node = by_id.get(e["node"])
             name = short_name(node) if node is not None else e["node"]
             feedback = f": {e['feedback']}" if e.get("feedback") else ""

@@ -72,6 +72,7 @@ class EventLog:
         self._last_feedback: dict[str, tuple[float, Any]] = {}
         self._last_pose_t = 0.0
         self._sinks: list[Any] = []
+        self._transitions: list[tuple[py_trees.behaviour.Behaviour, py_trees.common.Status, float]] = []
         self.paths: dict[str, list[list[float]]] = {}
         self._tick = 0
         self._pending: list[dict] = []
@@ -104,8 +105,31 @@ class EventLog:
             self._observe(node)
             if not node.children and node.status is py_trees.common.Status.RUNNING:
                 self._observe_feedback(node)
+        self._pass_transitions()
         events, self._pending = self._pending, []
         return events
+
+    def _pass_transitions(self) -> None:
+        """Hand this tick's transitions to the sinks in BT.CPP's order.
+
+        py_trees sets a composite's status after its children ticked; BT.CPP sets it RUNNING
+        before. So a parent's RUNNING goes just before its first descendant's transition of the
+        same tick (1 us earlier), as BT.CPP's loggers would have seen it.
+        """
+        batch, self._transitions = self._transitions, []
+        ordered: list[tuple[py_trees.behaviour.Behaviour, py_trees.common.Status, float]] = []
+        for node, status, t in batch:
+            if status is py_trees.common.Status.RUNNING and node.children:
+                below = {id(d) for d in node.iterate()} - {id(node)}
+                first = next((i for i, (n, _, _) in enumerate(ordered) if id(n) in below), None)
+                if first is not None:
+                    earlier = ordered[first - 1][2] if first else -math.inf
+                    ordered.insert(first, (node, status, max(earlier, ordered[first][2] - 1e-6)))
+                    continue
+            ordered.append((node, status, t))
+        for node, status, t in ordered:
+            for sink in self._sinks:
+                sink.transition(node, status, t)
 
     def _observe_feedback(self, node: py_trees.behaviour.Behaviour) -> None:
         progress = leaf_progress(node)
@@ -135,8 +159,7 @@ class EventLog:
         now = time.time()
         # BT.CPP logs transitions only: a node first seen idle has not changed.
         if not (first and node.status is py_trees.common.Status.INVALID):
-            for sink in self._sinks:
-                sink.transition(node, node.status, now)
+            self._transitions.append((node, node.status, now))
         event = {
             "t": now,
             "tick": self._tick,

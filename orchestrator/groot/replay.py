@@ -170,9 +170,12 @@ def play(
     elsewhere."""
     stream = stream or sys.stdout
     if not stream.isatty():
-        while not replay.done:
-            replay.step()
-            print(replay.line(), file=stream)
+        try:
+            while not replay.done:
+                replay.step()
+                print(replay.line(), file=stream)
+        except BrokenPipeError:  # `spotter replay DIR | head`: the reader has seen enough
+            pass
         return
     console = Console(file=stream)
     with Live(replay.render(), console=console, auto_refresh=False) as live:

@@ -10,7 +10,7 @@ import math
 import statistics
 from pathlib import Path
 
-from behaviours.viewpoint.view_record import ViewRecord
+from behaviours.viewpoint.view_record import ViewRecord, is_degenerate_entry
 
 TEMPLATE = """<?xml version="1.0"?>
 <!-- Written by `spotter calibrate`:
@@ -82,6 +82,22 @@ def suggest_threshold(views: list[ViewRecord]) -> tuple[float, str]:
         )
     )
     return threshold, why
+
+
+def judged_against(report: dict, threshold: float) -> dict:
+    """The report with each view judged against ``threshold`` by the point rule, for the figure.
+
+    The evaluation tree's own threshold is unreachable on purpose (every view is visited), so
+    its decisions are all 'below'; the figure's colours must match the suggested line.
+    """
+    views = []
+    for v in report.get("viewpoints") or []:
+        if not is_degenerate_entry(v):
+            above = v["d_optimality"] >= threshold
+            v = {**v, "above_threshold": above, "decision": "above" if above else "below"}
+        views.append(v)
+    search = {**(report.get("view_search") or {}), "decision_rule": "point", "threshold": threshold}
+    return {**report, "viewpoints": views, "view_search": search}
 
 
 def table(views: list[ViewRecord]) -> str:

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import py_trees
 
-from behaviours.context import RunReport
 from behaviours.viewpoint.view_record import ViewRecord
 from orchestrator import worlds
+from orchestrator.console import make_display
 from orchestrator.errors import UserError
 from orchestrator.site import Site, load_site
 from orchestrator.tree_loader import LoadedTree, load_run_tree
@@ -70,6 +70,14 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--time-scale", type=float, default=10.0, help="--sim: simulated seconds per wall second")
     r.add_argument("--quiet", action="store_true", help="print only the outcome")
     r.add_argument(
+        "--groot",
+        type=int,
+        nargs="?",
+        const=1667,
+        metavar="PORT",
+        help="serve the running tree to Groot2 / btview over ZeroMQ on PORT and PORT+1 (default 1667)",
+    )
+    r.add_argument(
         "--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)"
     )
     r.set_defaults(func=_run)
@@ -102,6 +110,21 @@ def _parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="draw the figures of a run record again")
     pl.add_argument("record", type=Path, help="run record directory (holds report.json)")
     pl.set_defaults(func=_plot)
+
+    sc = sub.add_parser("schema", help="write the JSON Schema of a file format (for editors and validators)")
+    sc.add_argument(
+        "format",
+        choices=["site", "protocol"],
+        help="site: the site file's JSON Schema; protocol: the wire messages' field tables (markdown)",
+    )
+    sc.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
+    sc.set_defaults(func=_schema)
+
+    rp = sub.add_parser("replay", help="step through a run record's tree log (run.btlog) in the terminal")
+    rp.add_argument("record", type=Path, help="run record directory (holds run.btlog), or a .btlog file")
+    rp.add_argument("--speed", type=float, default=10.0, help="times real time (0: no waiting; default 10)")
+    rp.add_argument("--step", action="store_true", help="one transition per Enter")
+    rp.set_defaults(func=_replay)
 
     a = sub.add_parser("agent", help="serve robots' local drivers on Zenoh")
     a.add_argument(
@@ -203,27 +226,33 @@ def _run(args: argparse.Namespace) -> int:
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
     tree = load_run_tree(args.tree, site)
+    display = make_display(quiet=args.quiet, title=f"{args.tree.name} ({_mode(args)})")
     run_kwargs = dict(
-        record_dir=record,
-        rate_hz=args.rate,
-        timeout_s=args.timeout,
-        on_tick=None if args.quiet else _Printer(),
+        record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=display, groot_port=args.groot
     )
-    if args.stub and not args.sim:
-        if not args.quiet:
-            print(
-                f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, "
-                f"seed {args.seed}); record in {record}/"
-            )
-        result = worlds.run_on_stub(tree, site, args.seed, **run_kwargs)
-    else:
-        result = _run_on_zenoh(args, tree, site, run_kwargs)
+    try:
+        if args.stub and not args.sim:
+            if not args.quiet:
+                print(
+                    f"spotter: running {args.tree} on the scripted STUB world (site {site.name}, "
+                    f"seed {args.seed}); record in {record}/"
+                )
+            result = worlds.run_on_stub(tree, site, args.seed, **run_kwargs)
+        else:
+            result = _run_on_zenoh(args, tree, site, run_kwargs)
+    finally:
+        if display is not None:
+            display.close()
     line = f"spotter: {result.outcome} after {result.ticks} ticks"
     print(line + (f": {result.failure_reason}" if result.failure_reason else ""))
     figures = _plots(result.report, result.record_dir)
     names = "".join(", " + f.name for f in figures)
     print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{names})")
     return result.exit_code
+
+
+def _mode(args: argparse.Namespace) -> str:
+    return "stub" if args.stub else "sim" if args.sim else f"site {args.site}"
 
 
 def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kwargs: dict):
@@ -250,7 +279,7 @@ def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kw
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    from orchestrator.calibrate import suggest_threshold, table, write_calibration_tree
+    from orchestrator.calibrate import judged_against, suggest_threshold, table, write_calibration_tree
 
     if args.site is None and not (args.stub or args.sim):
         raise UserError("--site", "", "give a site file of robots, or --sim / --stub")
@@ -287,7 +316,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         )
         return 1
     threshold, why = suggest_threshold(views)
-    figures = _plots({**result.report, "view_search": {"threshold": threshold}}, record)
+    figures = _plots(judged_against(result.report, threshold), record)
     print(table(views))
     print(f"suggested threshold: D = {threshold:.3g} cm^-6 ({why})")
     print(f"put it in the site file:  calibration: {{d_threshold_cm6: {threshold:.3g}}}")
@@ -318,27 +347,39 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
-class _Printer:
-    """Prints the tree when a status changes, and each view's D as it is measured."""
+def site_schema() -> dict:
+    """The site file's JSON Schema (draft 2020-12), from the pydantic model that validates it."""
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **Site.model_json_schema()}
 
-    def __init__(self) -> None:
-        self.views_printed = 0
 
-    def __call__(
-        self, tick: int, root: py_trees.behaviour.Behaviour, changes: list[dict], report: RunReport
-    ) -> None:
-        if changes:
-            print(f"--- tick {tick} ---")
-            print(py_trees.display.unicode_tree(root, show_status=True))
-        views = report.get("viewpoints", [])
-        for v in map(ViewRecord.from_json, views[self.views_printed :]):
-            head = f"view alpha={v.alpha_deg:6.1f} deg  n={v.n_samples:5d}"
-            if v.degenerate:
-                print(f"{head}  degenerate: {v.reason}")
-                continue
-            mark = "above" if v.above else "below"
-            print(f"{head}  D={v.d_optimality:.4g} cm^-6  (log10 {v.stats.log10_d:.2f}, {mark} threshold)")
-        self.views_printed = len(views)
+def _schema(args: argparse.Namespace) -> int:
+    import json
+
+    if args.format == "protocol":
+        from orchestrator.protocol_doc import BEGIN, END, field_tables
+
+        text = field_tables() + "\n"
+        old = args.output.read_text() if args.output is not None and args.output.exists() else ""
+        if BEGIN in old and END in old:  # a document holding the tables: replace them in place
+            text = old[: old.index(BEGIN)] + field_tables() + old[old.index(END) + len(END) :]
+    else:
+        text = json.dumps(site_schema(), indent=2) + "\n"
+    if args.output is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        args.output.write_text(text)
+    except OSError as exc:
+        raise UserError(str(args.output), "", f"cannot write the schema: {exc.strerror}") from None
+    print(f"spotter: {args.format} schema written to {args.output}")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from orchestrator.groot.replay import open_record, play
+
+    play(open_record(args.record), speed=args.speed, step=args.step)
+    return 0
 
 
 if __name__ == "__main__":

@@ -6,17 +6,20 @@ import enum
 import json
 import math
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
 import py_trees
 from pydantic import BaseModel
 
+from drivers.messages import Progress
+
 REPORT_KEYS = ("viewpoints", "chosen_viewpoint", "object", "grasp", "placement", "verified")
 
 
 def to_jsonable(value: Any) -> Any:
-    """Plain JSON data for pydantic models, dataclasses, enums, numpy scalars; non-finite floats as strings."""
+    """Plain JSON data for pydantic models, enums, numpy scalars; non-finite floats as strings."""
     if isinstance(value, BaseModel):
         return to_jsonable(value.model_dump(mode="json"))
     if isinstance(value, dict):
@@ -34,18 +37,43 @@ def to_jsonable(value: Any) -> Any:
     return repr(value)
 
 
+# Robot poses for the run's map: sampled at 10 Hz, kept when the robot moved 1 cm or turned 1 deg.
+POSE_PERIOD_S = 0.1
+POSE_STEP_M, POSE_STEP_RAD = 0.01, math.radians(1.0)
+FEEDBACK_PERIOD_S = 0.5  # at most 2 feedback events a second per leaf: enough to follow, not a flood
+
+
+def leaf_progress(node: py_trees.behaviour.Behaviour) -> Progress | None:
+    """Structured progress of the command a leaf has in flight, if its driver reports one."""
+    handle = getattr(node, "handle", None)
+    if handle is None or not hasattr(handle, "progress"):
+        return None
+    try:
+        return handle.progress()
+    except Exception:  # progress is for display; a handle that cannot say is just silent
+        return None
+
+
 class EventLog:
     """Appends one JSON line per event; flushed per tick so a crash loses at most one tick.
 
     Status changes are caught as each node is ticked (through :meth:`visitor`), so a node that
     fails and is reset to INVALID within one tick still shows its FAILURE, and again after the
-    tick for nodes that were stopped without being ticked.
+    tick for nodes that were stopped without being ticked. Running leaves' feedback (text and
+    structured progress) is logged when it changes, at most once per ``feedback_period_s``
+    per leaf.
     """
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, feedback_period_s: float = FEEDBACK_PERIOD_S) -> None:
         self.path = path
         self._file: TextIO = path.open("w")
         self._last_status: dict[str, str] = {}
+        self._feedback_period_s = feedback_period_s
+        self._last_feedback: dict[str, tuple[float, Any]] = {}
+        self._last_pose_t = 0.0
+        self._sinks: list[Any] = []
+        self._transitions: list[tuple[py_trees.behaviour.Behaviour, py_trees.common.Status, float]] = []
+        self.paths: dict[str, list[list[float]]] = {}
         self._tick = 0
         self._pending: list[dict] = []
 
@@ -62,6 +90,11 @@ class EventLog:
 
         return _StatusVisitor()
 
+    def attach(self, sink: Any) -> None:
+        """Also pass each status transition to ``sink`` (``transition(node, status, t_s)``, ``flush()``,
+        ``close()``): the ``.btlog`` writer, the Groot2 publisher."""
+        self._sinks.append(sink)
+
     def begin_tick(self, tick: int) -> None:
         self._tick = tick
 
@@ -70,16 +103,65 @@ class EventLog:
         self._tick = tick
         for node in root.iterate():
             self._observe(node)
+            if not node.children and node.status is py_trees.common.Status.RUNNING:
+                self._observe_feedback(node)
+        self._pass_transitions()
         events, self._pending = self._pending, []
         return events
+
+    def _pass_transitions(self) -> None:
+        """Hand this tick's transitions to the sinks in BT.CPP's order.
+
+        py_trees sets a composite's status after its children ticked; BT.CPP sets it RUNNING
+        before. So a parent's RUNNING goes just before its first descendant's transition of the
+        same tick (1 us earlier), as BT.CPP's loggers would have seen it.
+        """
+        batch, self._transitions = self._transitions, []
+        ordered: list[tuple[py_trees.behaviour.Behaviour, py_trees.common.Status, float]] = []
+        for node, status, t in batch:
+            if status is py_trees.common.Status.RUNNING and node.children:
+                below = {id(d) for d in node.iterate()} - {id(node)}
+                first = next((i for i, (n, _, _) in enumerate(ordered) if id(n) in below), None)
+                if first is not None:
+                    earlier = ordered[first - 1][2] if first else -math.inf
+                    ordered.insert(first, (node, status, max(earlier, ordered[first][2] - 1e-6)))
+                    continue
+            ordered.append((node, status, t))
+        for node, status, t in ordered:
+            for sink in self._sinks:
+                sink.transition(node, status, t)
+
+    def _observe_feedback(self, node: py_trees.behaviour.Behaviour) -> None:
+        progress = leaf_progress(node)
+        content = (node.feedback_message, progress)
+        key, now = str(node.id), time.time()
+        last = self._last_feedback.get(key)
+        if last is not None and (last[1] == content or now - last[0] < self._feedback_period_s):
+            return
+        self._last_feedback[key] = (now, content)
+        self._write(
+            {
+                "t": now,
+                "tick": self._tick,
+                "type": "feedback",
+                "node": node.name,
+                "feedback": node.feedback_message,
+                "progress": to_jsonable(progress),
+            }
+        )
 
     def _observe(self, node: py_trees.behaviour.Behaviour) -> None:
         status, key = node.status.value, str(node.id)
         if self._last_status.get(key) == status:
             return
+        first = key not in self._last_status
         self._last_status[key] = status
+        now = time.time()
+        # BT.CPP logs transitions only: a node first seen idle has not changed.
+        if not (first and node.status is py_trees.common.Status.INVALID):
+            self._transitions.append((node, node.status, now))
         event = {
-            "t": time.time(),
+            "t": now,
             "tick": self._tick,
             "type": "status",
             "node": node.name,
@@ -111,15 +193,51 @@ class EventLog:
                 )
         stream.clear()
 
+    def robot_poses(self, tick: int, drivers: Mapping[str, Any]) -> None:
+        """Sample each robot's pose (every ``POSE_PERIOD_S`` when it moved) into :attr:`paths` and the log."""
+        now = time.time()
+        if now - self._last_pose_t < POSE_PERIOD_S:
+            return
+        self._last_pose_t = now
+        for name, drv in drivers.items():
+            try:
+                p = drv.robot_pose()
+            except Exception:  # a robot not reporting yet leaves a gap in its path, nothing worse
+                continue
+            sample = [round(now, 3), p.x_m, p.y_m, p.yaw_rad]
+            path = self.paths.setdefault(name, [])
+            if path and (
+                math.hypot(p.x_m - path[-1][1], p.y_m - path[-1][2]) < POSE_STEP_M
+                and abs(p.yaw_rad - path[-1][3]) < POSE_STEP_RAD
+            ):
+                continue  # standing still: the previous point already says where
+            path.append(sample)
+            self._write(
+                {
+                    "t": now,
+                    "tick": tick,
+                    "type": "pose",
+                    "robot": name,
+                    "frame_id": p.frame_id,
+                    "x_m": p.x_m,
+                    "y_m": p.y_m,
+                    "yaw_rad": p.yaw_rad,
+                }
+            )
+
     def note(self, tick: int, kind: str, **fields: Any) -> None:
         """Log a run-level event (start, stop, interrupt)."""
         self._write({"t": time.time(), "tick": tick, "type": kind, **to_jsonable(fields)})
 
     def flush(self) -> None:
         self._file.flush()
+        for sink in self._sinks:
+            sink.flush()
 
     def close(self) -> None:
         self._file.close()
+        for sink in self._sinks:
+            sink.close()
 
     def _write(self, event: dict) -> None:
         self._file.write(json.dumps(event) + "\n")

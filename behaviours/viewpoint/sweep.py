@@ -230,7 +230,9 @@ class ViewSweep:
                 **base,
                 n_samples=result.n_samples,
                 decision=result.decision,
-                stats=ViewStatistics.from_assessment(result, self.policy.criterion),
+                stats=ViewStatistics.from_assessment(
+                    result, self.policy.criterion, self._centres_global_m(visit.batch)
+                ),
             )
             if result.above:
                 self._finish(visit, threshold_met=True)
@@ -240,6 +242,12 @@ class ViewSweep:
             self._action = self._go_to(self._index + 1, note=outcome + "; next view")
         else:
             self._action = self._no_view_above()
+
+    def _centres_global_m(self, batch: ShapeSampleBatch) -> np.ndarray:
+        """The batch's per-frame centre estimates in the global frame (N, 3), metres."""
+        T_cG = frames.matrix_from_pose(batch.observer_pose) @ frames.matrix_from_pose(self.camera_to_base)
+        c = np.asarray(batch.centres_m, float).reshape(-1, 3)
+        return c @ T_cG[:3, :3].T + T_cG[:3, 3]
 
     # -- what the search has learnt ---------------------------------------------------------
     @property
@@ -266,6 +274,9 @@ class ViewSweep:
                 "decision_rule": self.policy.rule,
                 "criterion": self.policy.criterion,
                 "threshold": self.policy.threshold,
+                "false_above_rate": self.policy.false_above_rate,
+                "false_below_rate": self.policy.false_below_rate,
+                "indifference": self.policy.indifference,
             },
         }
         if self.yaw_probe is not None:

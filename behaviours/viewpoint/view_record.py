@@ -19,6 +19,11 @@ DEGENERATE = "degenerate"
 DIMENSIONS = ("L1", "L2", "L3")
 
 
+def is_degenerate_entry(entry: dict[str, Any]) -> bool:
+    """A ``report.json`` view entry whose samples did not vary (it has no D)."""
+    return entry.get("decision") == DEGENERATE
+
+
 @dataclass(frozen=True)
 class ViewStatistics:
     """What the samples at one view said.
@@ -33,6 +38,8 @@ class ViewStatistics:
         criterion_value: the value of the policy's criterion, in its unit.
         dims_percentiles_m: five-number summary (min, q1, median, q3, max) of each canonical
             dimension L1, L2, L3, metres; for box plots against ground truth.
+        centre_global_percentiles_m: five-number summary of the centre estimates' x, y, z in
+            the global frame, metres; for the centre-error panel.
     """
 
     d_optimality: float
@@ -44,9 +51,17 @@ class ViewStatistics:
     e_optimality: float | None = None
     criterion_value: float | None = None
     dims_percentiles_m: dict[str, list[float]] | None = None
+    centre_global_percentiles_m: dict[str, list[float]] | None = None
 
     @classmethod
-    def from_assessment(cls, verdict: ViewAssessment, criterion: str) -> ViewStatistics:
+    def from_assessment(
+        cls,
+        verdict: ViewAssessment,
+        criterion: str,
+        centres_global_m: np.ndarray | None = None,
+    ) -> ViewStatistics:
+        """Statistics of a judged view; ``centres_global_m`` (N, 3) are its per-frame centre
+        estimates in the global frame, metres."""
         c, ci = verdict.criteria, verdict.interval
         return cls(
             d_optimality=c.d_optimality,
@@ -60,6 +75,12 @@ class ViewStatistics:
             dims_percentiles_m={
                 name: np.percentile(verdict.samples_m[:, i], [0, 25, 50, 75, 100]).tolist()
                 for i, name in enumerate(DIMENSIONS)
+            },
+            centre_global_percentiles_m=None
+            if centres_global_m is None
+            else {
+                k: np.percentile(centres_global_m[:, i], [0, 25, 50, 75, 100]).tolist()
+                for i, k in enumerate("xyz")
             },
         )
 
@@ -138,6 +159,11 @@ class ViewRecord:
             "criterion_value": s.criterion_value,
             "above_threshold": self.above,
             "dims_percentiles_m": s.dims_percentiles_m,
+            **(
+                {"centre_global_percentiles_m": s.centre_global_percentiles_m}
+                if s.centre_global_percentiles_m is not None
+                else {}
+            ),
         }
 
     @classmethod
@@ -161,6 +187,7 @@ class ViewRecord:
                 e_optimality=data.get("e_optimality"),
                 criterion_value=data.get("criterion_value"),
                 dims_percentiles_m=data.get("dims_percentiles_m"),
+                centre_global_percentiles_m=data.get("centre_global_percentiles_m"),
             )
         return cls(
             alpha_deg=float(data["alpha_deg"]),

@@ -98,6 +98,14 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--connect-timeout", type=float, default=15.0)
     c.set_defaults(func=_calibrate, rate=0.0, timeout=None, quiet=True)
 
+    t = sub.add_parser(
+        "trace", help="tick a tree of BT.CPP standard nodes (no robots) and print its statuses"
+    )
+    t.add_argument("tree", type=Path)
+    t.add_argument("--max-ticks", type=int, default=40, help="stop after this many ticks (default 40)")
+    t.add_argument("--main", help="ID of the tree to run (default: main_tree_to_execute)")
+    t.set_defaults(func=_trace)
+
     pl = sub.add_parser("plot", help="draw the figures of a run record again")
     pl.add_argument("record", type=Path, help="run record directory (holds report.json)")
     pl.set_defaults(func=_plot)
@@ -183,6 +191,13 @@ def _validate(args: argparse.Namespace) -> int:
     site = load_site(args.site)
     load_run_tree(args.tree, site)
     print(f"{args.tree}: ok (site {site.name}: robots {', '.join(site.robots)})")
+    return 0
+
+
+def _trace(args: argparse.Namespace) -> int:
+    from orchestrator.btcpp.trace import trace_json
+
+    print(trace_json(args.tree, args.max_ticks, args.main))
     return 0
 
 

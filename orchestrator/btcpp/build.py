@@ -1,0 +1,451 @@
+"""Build a BT.CPP 4 XML file into a tree of :mod:`orchestrator.btcpp.nodes`, checking everything.
+
+Every element and attribute either means what it means in BehaviorTree.CPP 4 or is a
+:class:`UserError` naming the file and line: an unknown node, an attribute that is not a port of
+the node (``memroy=``), a port value of the wrong type, a script that does not parse (with its
+column), a SubTree port the TreeNodesModel declares mandatory and the SubTree leaves unmapped.
+The only attributes accepted without meaning are the editor's own that BT.CPP ignores too
+(``_description``, ``_uid``, ``_fullpath``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, MutableMapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import py_trees
+
+from orchestrator.btcpp import nodes as n
+from orchestrator.btcpp.blackboard import Scope
+from orchestrator.btcpp.script import ScriptSyntaxError, compile_script
+from orchestrator.errors import UserError
+from orchestrator.tree_validation import XmlNode, read_xml
+
+# Attributes of Groot2 and BT.CPP's own XML writer that carry no meaning for a run.
+IGNORED_ATTRIBUTES = ("_description", "_uid", "_fullpath")
+CONDITIONS = (*n.PRE_CONDITIONS, *n.POST_CONDITIONS)
+KINDS = ("Action", "Condition", "Control", "Decorator")
+
+CONTROLS: dict[str, type[n.BtNode]] = {
+    "Sequence": n.Sequence,
+    "SequenceWithMemory": n.SequenceWithMemory,
+    "SequenceStar": n.SequenceWithMemory,  # BT.CPP's backward-compatible name
+    "AsyncSequence": n.AsyncSequence,
+    "Fallback": n.Fallback,
+    "AsyncFallback": n.AsyncFallback,
+    "ReactiveSequence": n.ReactiveSequence,
+    "ReactiveFallback": n.ReactiveFallback,
+    "Parallel": n.Parallel,
+    "ParallelAll": n.ParallelAll,
+    "IfThenElse": n.IfThenElse,
+    "WhileDoElse": n.WhileDoElse,
+    **{f"Switch{i}": n.switch_class(i) for i in range(2, 7)},
+}
+DECORATORS: dict[str, type[n.BtNode]] = {
+    "Inverter": n.Inverter,
+    "ForceSuccess": n.ForceSuccess,
+    "ForceFailure": n.ForceFailure,
+    "KeepRunningUntilFailure": n.KeepRunningUntilFailure,
+    "RetryUntilSuccessful": n.RetryUntilSuccessful,
+    "Repeat": n.Repeat,
+    "RunOnce": n.RunOnce,
+    "Precondition": n.Precondition,
+    "Timeout": n.Timeout,
+    "Delay": n.Delay,
+}
+ACTIONS: dict[str, type[n.BtNode]] = {
+    "Script": n.Script,
+    "ScriptCondition": n.ScriptCondition,
+    "AlwaysSuccess": n.AlwaysSuccess,
+    "AlwaysFailure": n.AlwaysFailure,
+    "SetBlackboard": n.SetBlackboard,
+    "UnsetBlackboard": n.UnsetBlackboard,
+    "Sleep": n.Sleep,
+}
+STANDARD = {**CONTROLS, **DECORATORS, **ACTIONS}
+# BT.CPP 4 standard nodes Spotter refuses (with this reason) rather than run differently.
+REFUSED = {
+    "TryCatch": "not implemented by Spotter yet",
+    "LoopInt": "queue loops are not implemented by Spotter",
+    "LoopBool": "queue loops are not implemented by Spotter",
+    "LoopDouble": "queue loops are not implemented by Spotter",
+    "LoopString": "queue loops are not implemented by Spotter",
+    "WasEntryUpdated": "entry-update tracking is not implemented by Spotter",
+    "SkipUnlessUpdated": "entry-update tracking is not implemented by Spotter",
+    "WaitValueUpdate": "entry-update tracking is not implemented by Spotter",
+    "ManualSelector": "needs a terminal UI; not available in Spotter",
+}
+SCRIPT_PORTS = {"Script": "code", "ScriptCondition": "code", "Precondition": "if"}
+
+
+@dataclass(frozen=True)
+class LeafKind:
+    """How to build and check one of the caller's leaves (Spotter's robot leaves).
+
+    ``build(name, ports, scope)`` returns the behaviour; ``ports`` are the XML attributes that are
+    ports. ``check(element)`` raises UserError for a bad port value (``element`` has only the
+    ``name`` and port attributes). ``port_names`` are all its ports.
+    """
+
+    build: Callable[[str, dict[str, str], Scope], py_trees.behaviour.Behaviour]
+    check: Callable[[XmlNode], None]
+    port_names: frozenset[str]
+
+
+class _Builder:
+    def __init__(
+        self,
+        path: Path,
+        root: XmlNode,
+        leaves: Mapping[str, LeafKind],
+        store: MutableMapping[str, Any],
+        enums: Mapping[str, int],
+    ) -> None:
+        self.path, self.p, self.root = path, str(path), root
+        self.leaves, self.store, self.enums = leaves, store, dict(enums)
+        self.trees: dict[str, XmlNode] = {}
+        self.models: dict[str, XmlNode] = {}
+        self.uid = 0
+
+    def err(self, x: XmlNode, message: str) -> UserError:
+        return UserError(self.p, f"line {x.line}", message)
+
+    # ---------------------------------------------------------------- file structure
+    def read_structure(self) -> None:
+        r = self.root
+        if r.tag != "root":
+            raise self.err(r, f'root element is <{r.tag}>, expected <root BTCPP_format="4">')
+        for attr, value in r.attrs.items():
+            if attr == "BTCPP_format":
+                if value != "4":
+                    raise self.err(r, f"BTCPP_format='{value}': Spotter reads BehaviorTree.CPP 4 files")
+            elif attr != "main_tree_to_execute":
+                raise self.err(r, f"<root> has no attribute '{attr}' (BTCPP_format, main_tree_to_execute)")
+        for c in r.children:
+            if c.tag == "BehaviorTree":
+                tid = c.attrs.get("ID")
+                if tid is None:
+                    raise self.err(c, "The tag <BehaviorTree> must have the attribute [ID]")
+                if tid in self.trees:
+                    raise self.err(c, f"BehaviorTree ID '{tid}' is defined twice")
+                for attr in c.attrs:
+                    if attr != "ID" and attr not in IGNORED_ATTRIBUTES:
+                        raise self.err(c, f"<BehaviorTree> has no attribute '{attr}'")
+                if len(c.children) != 1:
+                    raise self.err(
+                        c, f"BehaviorTree '{tid}' must have exactly one child, has {len(c.children)}"
+                    )
+                self.trees[tid] = c
+            elif c.tag == "TreeNodesModel":
+                self.read_models(c)
+            elif c.tag == "include":
+                raise self.err(c, "<include> is not supported by Spotter: put every tree in one file")
+            else:
+                raise self.err(c, f"unexpected <{c.tag}> in <root> (BehaviorTree, TreeNodesModel)")
+        if not self.trees:
+            raise self.err(r, "no <BehaviorTree ID=...> element")
+
+    def read_models(self, model: XmlNode) -> None:
+        for m in model.children:
+            if m.tag not in (*KINDS, "SubTree"):
+                raise self.err(m, f"unexpected <{m.tag}> in <TreeNodesModel> ({', '.join(KINDS)}, SubTree)")
+            mid = m.attrs.get("ID")
+            if mid is None:
+                raise self.err(m, f"<{m.tag}> in <TreeNodesModel> needs an ID")
+            for port in m.children:
+                if port.tag not in ("input_port", "output_port", "inout_port"):
+                    raise self.err(
+                        port, f"unexpected <{port.tag}> in a node model (input_port, output_port, ...)"
+                    )
+                if "name" not in port.attrs:
+                    raise self.err(port, f"<{port.tag}> needs a name")
+            if m.tag == "SubTree":
+                self.models[mid] = m
+                continue
+            if mid in STANDARD:
+                continue
+            if mid not in self.leaves:
+                known = ", ".join(sorted(self.leaves)) or "none"
+                raise self.err(
+                    m, f'TreeNodesModel declares <{m.tag} ID="{mid}"> but Spotter has no such leaf ({known})'
+                )
+            ports = self.leaves[mid].port_names
+            for port in m.children:
+                if port.attrs["name"] not in ports:
+                    raise self.err(
+                        port,
+                        f"TreeNodesModel gives <{mid}> a port '{port.attrs['name']}' it does not have "
+                        f"(ports: {', '.join(sorted(ports))})",
+                    )
+
+    def choose_main(self, main: str | None) -> str:
+        if main is None:
+            main = self.root.attrs.get("main_tree_to_execute")
+        if main is not None:
+            if main not in self.trees:
+                raise self.err(
+                    self.root,
+                    f"main tree '{main}' is not a BehaviorTree here (have: {', '.join(sorted(self.trees))})",
+                )
+            return main
+        if len(self.trees) == 1:
+            return next(iter(self.trees))
+        included = {x.attrs.get("ID") for t in self.trees.values() for x in _walk(t) if x.tag == "SubTree"}
+        tops = [t for t in self.trees if t not in included]
+        if len(tops) == 1:
+            return tops[0]
+        raise self.err(
+            self.root,
+            "several BehaviorTrees and no single one that no other includes: set main_tree_to_execute "
+            f"or pass --main (trees: {', '.join(sorted(self.trees))})",
+        )
+
+    # ---------------------------------------------------------------- nodes
+    def build_tree(self, tid: str, scope: Scope, stack: tuple[str, ...]) -> py_trees.behaviour.Behaviour:
+        return self.build_node(self.trees[tid].children[0], scope, (*stack, tid))
+
+    def build_node(self, x: XmlNode, scope: Scope, stack: tuple[str, ...]) -> py_trees.behaviour.Behaviour:
+        self.uid += 1
+        tag = x.tag
+        if tag in KINDS:
+            if "ID" not in x.attrs:
+                raise self.err(x, f"Attribute [ID] is mandatory in <{tag}>")
+            type_id = x.attrs["ID"]
+        elif tag == "SubTree":
+            return self.build_subtree(x, scope, stack)
+        else:
+            if "ID" in x.attrs:
+                raise self.err(x, f"Attribute [ID] is not allowed in <{tag}>")
+            type_id = tag
+        if type_id in REFUSED:
+            raise self.err(x, f"<{type_id}> is a BT.CPP node that Spotter refuses: {REFUSED[type_id]}")
+        name = x.attrs.get("name", type_id)
+        ports, pre, post = self.split_attributes(x, type_id)
+        if type_id in STANDARD:
+            node = self.build_standard(x, type_id, name, ports, scope, stack)
+        elif type_id in self.leaves:
+            if x.children:
+                raise self.err(x, f"leaf <{type_id}> cannot have children")
+            leaf = self.leaves[type_id]
+            leaf.check(
+                XmlNode(
+                    type_id, {**({"name": x.attrs["name"]} if "name" in x.attrs else {}), **ports}, x.line
+                )
+            )
+            node = leaf.build(name, ports, scope)
+        elif type_id in self.trees:
+            raise self.err(x, f'<{type_id}> is a BehaviorTree: include it with <SubTree ID="{type_id}"/>')
+        else:
+            known = ", ".join(sorted(self.leaves))
+            raise self.err(
+                x,
+                f"unknown node <{type_id}>: expected a BT.CPP standard node (Sequence, Fallback, Parallel, "
+                f"Script, ...), a SubTree or a leaf ({known})",
+            )
+        node._btcpp = n.BtState(scope=scope, enums=self.enums, tag=type_id, line=x.line, pre=pre, post=post)
+        return node
+
+    def split_attributes(self, x: XmlNode, type_id: str) -> tuple[dict[str, str], dict, dict]:
+        allowed = self.port_names(type_id)
+        ports: dict[str, str] = {}
+        pre: dict = {}
+        post: dict = {}
+        for attr, value in x.attrs.items():
+            if attr in ("name", "ID") or attr in IGNORED_ATTRIBUTES:
+                continue
+            if attr in CONDITIONS:
+                (pre if attr in n.PRE_CONDITIONS else post)[attr] = self.script(x, attr, value)
+            elif attr.startswith("_"):
+                raise self.err(
+                    x,
+                    f"<{x.tag}> attribute '{attr}' is not one BT.CPP knows "
+                    f"({', '.join(CONDITIONS)}; ignored: {', '.join(IGNORED_ATTRIBUTES)})",
+                )
+            elif allowed is not None and attr not in allowed:
+                have = ", ".join(sorted(allowed)) or "none"
+                raise self.err(x, f"<{type_id}> has no port '{attr}' (ports: {have})")
+            else:
+                ports[attr] = value
+        return ports, pre, post
+
+    def port_names(self, type_id: str) -> set[str] | None:
+        if type_id in STANDARD:
+            return set(STANDARD[type_id].PORTS)
+        if type_id in self.leaves:
+            return set(self.leaves[type_id].port_names)
+        return None
+
+    def script(self, x: XmlNode, attr: str, code: str):
+        try:
+            return compile_script(code)
+        except ScriptSyntaxError as exc:
+            raise self.err(x, f'<{x.tag}> {attr}="{code}": script {exc}') from None
+
+    def build_standard(self, x, type_id, name, ports, scope, stack):
+        cls = STANDARD[type_id]
+        for port, (typ, default) in cls.PORTS.items():
+            raw = ports.get(port)
+            if raw is None:
+                if default is n.REQUIRED:
+                    raise self.err(x, f"<{type_id}> is missing required port '{port}'")
+                continue
+            if n.is_blackboard_ref(raw):
+                if type_id in SCRIPT_PORTS and SCRIPT_PORTS[type_id] == port:
+                    raise self.err(x, f"<{type_id}> {port}: Spotter needs the script itself, not {raw}")
+                continue
+            try:
+                n.convert(raw, typ)
+            except ValueError as exc:
+                raise self.err(x, f"<{type_id}> port '{port}': {exc}") from None
+        children = [self.build_node(c, scope, stack) for c in x.children]
+        count = len(children)
+        if type_id in ACTIONS and count:
+            raise self.err(x, f"<{type_id}> cannot have children")
+        if type_id in DECORATORS and count != 1:
+            raise self.err(x, f"The node <{type_id}> must have exactly 1 child, has {count}")
+        if type_id in CONTROLS:
+            if type_id in ("IfThenElse", "WhileDoElse") and count not in (2, 3):
+                raise self.err(x, f"<{type_id}> must have 2 or 3 children, has {count}")
+            if type_id.startswith("Switch") and count != cls.N + 1:
+                raise self.err(
+                    x, f"<{type_id}> must have {cls.N + 1} children (cases and default), has {count}"
+                )
+            if count == 0:
+                raise self.err(x, f"The node <{type_id}> must have 1 or more children")
+        kw: dict[str, Any] = {"ports": ports, "children": children}
+        if type_id in SCRIPT_PORTS:
+            kw["script"] = self.script(x, SCRIPT_PORTS[type_id], ports[SCRIPT_PORTS[type_id]])
+        if type_id == "Parallel":
+            self.check_parallel(x, ports, count)
+        return cls(name, **kw)
+
+    def check_parallel(self, x: XmlNode, ports: dict[str, str], count: int) -> None:
+        for port, default in (("success_count", -1), ("failure_count", 1)):
+            raw = ports.get(port, str(default))
+            if n.is_blackboard_ref(raw):
+                continue
+            t = int(raw)
+            thr = max(count + t + 1, 0) if t < 0 else t
+            if count < thr:
+                raise self.err(
+                    x, f"<Parallel> {port}={t} but it has {count} children: it can never be reached"
+                )
+
+    def build_subtree(self, x: XmlNode, scope: Scope, stack: tuple[str, ...]) -> py_trees.behaviour.Behaviour:
+        sid = x.attrs.get("ID")
+        if sid not in self.trees:
+            raise self.err(
+                x,
+                f"SubTree ID '{sid}' is not a BehaviorTree in this file "
+                f"(have: {', '.join(sorted(self.trees))})",
+            )
+        if sid in stack:
+            raise self.err(x, f"SubTree '{sid}' includes itself ({' -> '.join((*stack, sid))})")
+        autoremap = False
+        remap: dict[str, str] = {}
+        pre: dict = {}
+        post: dict = {}
+        for attr, value in x.attrs.items():
+            if attr in ("ID", "name") or attr in IGNORED_ATTRIBUTES:
+                continue
+            if attr == "_autoremap":
+                try:
+                    autoremap = n.convert(value, bool)
+                except ValueError as exc:
+                    raise self.err(x, f"<SubTree> _autoremap: {exc}") from None
+            elif attr in CONDITIONS:
+                (pre if attr in n.PRE_CONDITIONS else post)[attr] = self.script(x, attr, value)
+            elif attr.startswith("_") or not attr[:1].isalpha():
+                raise self.err(
+                    x,
+                    f"<SubTree> attribute '{attr}' is not one BT.CPP knows "
+                    f"({', '.join(CONDITIONS)}, _autoremap)",
+                )
+            else:
+                remap[attr] = "{" + attr + "}" if value == "{=}" else value
+        model = self.models.get(sid)
+        if model is not None:
+            for port in model.children:
+                pname = port.attrs["name"]
+                if pname in remap or autoremap:
+                    continue
+                default = port.attrs.get("default", "")
+                if not default:
+                    raise self.err(
+                        x,
+                        f"<SubTree ID=\"{sid}\"> does not remap port '{pname}', which its TreeNodesModel "
+                        f"(line {model.line}) declares mandatory "
+                        f'(give {pname}="{{key}}", {pname}="{{=}}" or _autoremap)',
+                    )
+                remap[pname] = default
+        name = x.attrs.get("name")
+        path = scope.prefix + (name if name else f"{sid}::{self.uid}") + "/"
+        child_scope = Scope(self.store, prefix=path, parent=scope, autoremap=autoremap)
+        for attr, value in remap.items():
+            if n.is_blackboard_ref(value):
+                child_scope.remap[attr] = value[1:-1]
+            else:
+                child_scope.set_literal(attr, _typed_literal(value))
+        body = self.build_tree(sid, child_scope, stack)
+        node = n.SubTree(name or sid, children=[body])
+        node._btcpp = n.BtState(scope=scope, enums=self.enums, tag="SubTree", line=x.line, pre=pre, post=post)
+        return node
+
+
+def _typed_literal(text: str) -> Any:
+    """A SubTree port's constant as BT.CPP stores it: int, else double, else the text."""
+    if text and "." not in text and "e" not in text.lower():
+        try:
+            return int(text)
+        except ValueError:
+            pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _walk(x: XmlNode):
+    yield x
+    for c in x.children:
+        yield from _walk(c)
+
+
+@dataclass
+class BuiltTree:
+    """A built tree: its root behaviour, the main tree's ID and the root blackboard scope."""
+
+    root: py_trees.behaviour.Behaviour
+    main: str
+    scope: Scope
+
+
+def build_tree(
+    path: str | Path,
+    *,
+    leaves: Mapping[str, LeafKind] | None = None,
+    store: MutableMapping[str, Any] | None = None,
+    main: str | None = None,
+    enums: Mapping[str, int] | None = None,
+) -> BuiltTree:
+    """Read and build a BT.CPP 4 file.
+
+    Args:
+        path: the XML file.
+        leaves: the caller's leaf tags (none: only standard nodes).
+        store: where blackboard values live (default: a new dict).
+        main: ID of the tree to run (default: ``main_tree_to_execute``, or the single tree, or the
+            single tree no other includes).
+        enums: scripting enums (BT.CPP's ``registerScriptingEnum``).
+
+    Raises:
+        UserError: the first problem, with the file and line.
+    """
+    path = Path(path)
+    b = _Builder(path, read_xml(path), leaves or {}, {} if store is None else store, enums or {})
+    b.read_structure()
+    main_id = b.choose_main(main)
+    scope = Scope(b.store)
+    return BuiltTree(b.build_tree(main_id, scope, ()), main_id, scope)

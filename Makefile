@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: test demo bench clean
+.PHONY: test demo bench clean conformance
 
 $(STAMP): pyproject.toml
 	@# The RealSense wheel needs Debian's libusb-1.0-0 to import.
@@ -23,6 +23,11 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# BT.CPP conformance: the shared corpus and BTCPP_DIFF_TREES random trees against BT.CPP itself
+# (behaviortreepy), seeds from BTCPP_DIFF_SEED (CI runs 100 of them).
+conformance: $(STAMP)
+	BTCPP_DIFF_TREES=$${BTCPP_DIFF_TREES:-1000} $(PY) -m pytest -q -s tests/test_btcpp_conformance.py
 
 demo: $(STAMP)
 	$(VENV)/bin/spotter run trees/cooperative_pick_place.xml --sim

@@ -142,6 +142,11 @@ def _walk(
     )
 
 
+def check_leaf(node: XmlNode, path: str, cls: type, site: Site) -> None:
+    """Check one leaf element's port values (``node`` holds only ``name`` and its ports)."""
+    _check_leaf(node, path, cls, site)
+
+
 def _check_leaf(node: XmlNode, path: str, cls: type, site: Site) -> None:
     where = f"line {node.line}"
     inputs, outputs = cls.input_ports(), cls.output_ports()

@@ -31,6 +31,9 @@ class Scope:
         self.remap = dict(remap or {})
         self.autoremap = autoremap
         self.literals: set[str] = set()
+        # BT.CPP's entry types where they change what happens, by store key, shared by all scopes:
+        # "untyped" (a script created it: AnyTypeAllowed), "any" (SetBlackboard then stored a BT::Any).
+        self.kinds: dict[str, str] = parent.kinds if parent is not None else {}
 
     @property
     def root(self) -> Scope:
@@ -47,6 +50,13 @@ class Scope:
                 return self.parent.storage_key(key)
         return self.prefix + key
 
+    def declare(self, key: str) -> None:
+        """A node's port names ``{key}``: BT.CPP creates the entry, typed by the port, at load."""
+        k = self.storage_key(key)
+        if k not in self.store:
+            self.store[k] = EMPTY
+            self.kinds[k] = "typed"
+
     def set_literal(self, key: str, value: Any) -> None:
         """A SubTree port given a constant: stored in the subtree's own blackboard, never remapped."""
         self.literals.add(key)
@@ -60,7 +70,10 @@ class Scope:
         return False, None
 
     def script_create(self, key: str) -> None:
-        self.store.setdefault(self.storage_key(key), EMPTY)
+        k = self.storage_key(key)
+        if k not in self.store:
+            self.store[k] = EMPTY
+            self.kinds[k] = "untyped"
 
     def script_set(self, key: str, value: Any) -> None:
         self.store[self.storage_key(key)] = value

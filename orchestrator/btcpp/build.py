@@ -181,13 +181,13 @@ class _Builder:
                     )
 
     def choose_main(self, main: str | None) -> str:
+        source = "--main"
         if main is None:
-            main = self.root.attrs.get("main_tree_to_execute")
+            main, source = self.root.attrs.get("main_tree_to_execute"), "main_tree_to_execute"
         if main is not None:
             if main not in self.trees:
                 raise self.err(
-                    self.root,
-                    f"main tree '{main}' is not a BehaviorTree here (have: {', '.join(sorted(self.trees))})",
+                    self.root, f"{source}='{main}' but the BehaviorTrees are: {', '.join(sorted(self.trees))}"
                 )
             return main
         if len(self.trees) == 1:
@@ -271,10 +271,9 @@ class _Builder:
         return ports, pre, post
 
     def port_names(self, type_id: str) -> set[str] | None:
+        """The ports of a standard node; None for a leaf (its own check rejects unknown ports)."""
         if type_id in STANDARD:
             return set(STANDARD[type_id].PORTS)
-        if type_id in self.leaves:
-            return set(self.leaves[type_id].port_names)
         return None
 
     def script(self, x: XmlNode, attr: str, code: str):
@@ -294,6 +293,7 @@ class _Builder:
             if n.is_blackboard_ref(raw):
                 if type_id in SCRIPT_PORTS and SCRIPT_PORTS[type_id] == port:
                     raise self.err(x, f"<{type_id}> {port}: Spotter needs the script itself, not {raw}")
+                scope.declare(raw[1:-1])
                 continue
             try:
                 n.convert(raw, typ)

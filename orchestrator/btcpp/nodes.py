@@ -21,7 +21,7 @@ import py_trees
 from py_trees.common import Status
 
 from orchestrator.btcpp.blackboard import Scope
-from orchestrator.btcpp.script import Environment, to_bool
+from orchestrator.btcpp.script import EMPTY, Environment, to_bool
 from orchestrator.btcpp.script import Script as ScriptFn
 
 IDLE, RUNNING, SUCCESS, FAILURE, SKIPPED = "IDLE", "RUNNING", "SUCCESS", "FAILURE", "SKIPPED"
@@ -133,6 +133,8 @@ def execute_tick(node: py_trees.behaviour.Behaviour) -> str:
         new = node.bt_tick()
     else:
         new = _tick_leaf(node)
+    if new == IDLE:  # e.g. WhileDoElse over a skipped condition: BT.CPP's setStatus throws
+        raise TreeAbort(node, f"Node [{node.name}]: you are not allowed to set manually the status to IDLE")
     if new in (SUCCESS, FAILURE):
         _check_post(node, new)
     if new != SKIPPED:
@@ -611,11 +613,11 @@ class Switch(BtNode):
 
     def bt_tick(self) -> str:
         match = self.N
-        if "variable" in self.ports:
-            var = self.get_input("variable")
+        var = self._read("variable")
+        if var is not None:
             for i in range(self.N):
-                key = f"case_{i + 1}"
-                if key in self.ports and _string_equal(var, self.get_input(key), state(self).enums):
+                case = self._read(f"case_{i + 1}")
+                if case is not None and _string_equal(var, case, state(self).enums):
                     match = i
                     break
         if self.running != -1 and self.running != match:
@@ -630,6 +632,15 @@ class Switch(BtNode):
             self.reset_children()
             self.running = -1
         return s
+
+    def _read(self, port: str) -> str | None:
+        """BT.CPP's ``getInput`` that may fail: a missing or empty entry selects the default."""
+        if port not in self.ports:
+            return None
+        try:
+            return self.get_input(port)
+        except TreeAbort:
+            return None
 
     def bt_halt(self) -> None:
         self.running = -1
@@ -922,18 +933,31 @@ class SetBlackboard(BtNode):
         key = self.get_input("output_key")
         raw = self.ports["value"]
         scope = state(self).scope
-        if len(raw) >= 3 and raw.startswith("{") and raw.endswith("}"):
+        if is_blackboard_ref(raw):
             found, value = scope.script_get(raw[1:-1])
             if not found:
                 raise TreeAbort(self, "Can't find the port referred by [value]")
+            if value is EMPTY:
+                return FAILURE
         else:
             value = raw
-        found, dst = scope.get(key)
-        if found and isinstance(value, str) and not isinstance(dst, str):
+        exists, dst = scope.script_get(key)
+        kind = scope.kinds.get(scope.storage_key(key))
+        if exists and kind == "any" and isinstance(value, str):
+            raise TreeAbort(self, f"Can't convert string [{value}] to type [BT::Any]")
+        if exists and kind == "untyped":
+            # BT.CPP parses the text with the entry's type; an entry a script created has none
+            # (AnyTypeAllowed): the parse gives an empty value. Set in the entry's own blackboard,
+            # the entry becomes a BT::Any; set through a SubTree's remapping, its type stays.
+            if scope.storage_key(key) == scope.prefix + key:
+                scope.kinds[scope.storage_key(key)] = "any"
+            if isinstance(value, str):
+                value = EMPTY
+        elif exists and isinstance(value, str) and isinstance(dst, (int, float)) and dst is not EMPTY:
             try:
-                value = type(dst)(float(value)) if isinstance(dst, (int, float)) else value
+                value = type(dst)(float(value))
             except ValueError:
-                raise TreeAbort(self, f"Can't convert string [{value}] to type of [{key}]") from None
+                raise TreeAbort(self, f"Can't convert string [{value}] to the type of [{key}]") from None
         scope.set(key, value)
         return SUCCESS
 

@@ -396,6 +396,8 @@ def _assign(key: str, op: str, rhs: Node, env: Environment) -> Any:
     if value is EMPTY:
         raise ScriptRuntimeError(f"The right operand of the operator [{op}] is not initialized")
     if op in (":=", "="):
+        if dst is EMPTY and scope.kinds.get(scope.storage_key(key)) == "any" and isinstance(value, str):
+            raise ScriptRuntimeError(f"Error assigning a value to entry [{key}] with type [BT::Any]")
         if dst is EMPTY:
             new = value
         elif isinstance(value, str) and not isinstance(dst, str):

@@ -2,7 +2,8 @@
 
 The output has the shape of the conformance corpus (../shared/conformance): the root's status
 after each tick until it stops RUNNING (at most ``max_ticks``), and the main tree's blackboard
-with numbers as doubles, as BT.CPP's ``get_double`` reads them.
+with numbers as doubles, as BT.CPP's ``get_double`` reads them; an entry that exists without a
+value (BT.CPP: "hasn't been initialized") is null.
 """
 
 from __future__ import annotations
@@ -37,15 +38,13 @@ def trace(path: str | Path, max_ticks: int = MAX_TICKS, main: str | None = None)
         statuses.append(status)
         if status != RUNNING:
             break
-    blackboard = {
-        key[1:]: _json_value(value)
-        for key, value in sorted(store.items())
-        if key.count("/") == 1 and value is not EMPTY
-    }
+    blackboard = {key[1:]: _json_value(value) for key, value in sorted(store.items()) if key.count("/") == 1}
     return {"statuses": statuses, "blackboard": dict(sorted(blackboard.items()))}
 
 
 def _json_value(value: Any) -> Any:
+    if value is EMPTY:
+        return None  # an entry that exists but was never (or no longer) initialised
     if isinstance(value, bool):
         return float(value)
     if isinstance(value, (int, float)):

@@ -1,0 +1,112 @@
+"""Spotter ticks BT.CPP trees exactly as BehaviorTree.CPP 4 does.
+
+Two oracles: the shared corpus (../shared/conformance/btcpp: trees with BT.CPP's own answers), and
+BT.CPP itself through ``behaviortreepy`` on random trees from the shared generator
+(../shared/conformance/gen.py), one seed per tree. CI runs a bounded sample of seeds; ``make
+conformance`` runs BTCPP_DIFF_TREES (default 500) of them.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import random
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from orchestrator.btcpp.trace import trace
+from orchestrator.errors import UserError
+from tests.btcpp_oracle import BtcppOracle
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = next(
+    (p for p in (REPO.parent / "shared", REPO.parent.parent / "shared") if (p / "conformance").is_dir()),
+    None,
+)
+CORPUS = sorted((SHARED / "conformance" / "btcpp").glob("*.xml")) if SHARED else []
+DIFF_TREES = int(os.environ.get("BTCPP_DIFF_TREES", "100"))
+DIFF_FIRST_SEED = int(os.environ.get("BTCPP_DIFF_SEED", "1000"))
+DEPTH = 4
+
+needs_shared = pytest.mark.skipif(SHARED is None, reason="../shared/conformance is not beside the clone")
+
+
+@needs_shared
+def test_the_shared_corpus_is_there():
+    assert len(CORPUS) >= 60
+
+
+@needs_shared
+@pytest.mark.parametrize("case", CORPUS, ids=[p.stem for p in CORPUS])
+def test_shared_case_matches_btcpp_exactly(case):
+    expected = json.loads(case.with_suffix(".json").read_text())
+    assert trace(case) == expected
+
+
+def _gen():
+    spec = importlib.util.spec_from_file_location("btcpp_gen", SHARED / "conformance" / "gen.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@dataclass
+class Tally:
+    matched: int = 0
+    refused: int = 0  # BT.CPP refused or aborted, and Spotter refused
+    duplicate_ids: int = 0  # a BehaviorTree ID defined twice: Spotter refuses, BT.CPP hangs (not asked)
+    mismatches: list[str] = field(default_factory=list)
+
+
+def differential(seeds: range, tmp: Path) -> Tally:
+    """Trees from ``seeds`` ticked by BT.CPP and by Spotter."""
+    gen = _gen()
+    t = Tally()
+    with BtcppOracle() as oracle:
+        for seed in seeds:
+            xml = gen.Gen(random.Random(seed)).tree(DEPTH)
+            path = tmp / f"seed{seed}.xml"
+            path.write_text(xml)
+            got, why = _spotter(path)
+            ids = re.findall(r'<BehaviorTree ID="([^"]+)"', xml)
+            if len(ids) != len(set(ids)):
+                # gen.py can reuse a SubTree ID; BT.CPP then recurses forever building the tree
+                if got is None and "is defined twice" in why:
+                    t.duplicate_ids += 1
+                else:
+                    t.mismatches.append(f"seed {seed}: duplicate BehaviorTree ID not refused: {got or why}")
+                continue
+            expected = oracle.ask(xml)  # None: BT.CPP refused, aborted or hung: Spotter must refuse too
+            if expected is None and got is None:
+                t.refused += 1
+            elif got == expected:
+                t.matched += 1
+            else:
+                t.mismatches.append(
+                    f"seed {seed}: BT.CPP {expected} Spotter {got if got is not None else why}"
+                )
+    return t
+
+
+def _spotter(path: Path) -> tuple[dict | None, str]:
+    try:
+        return trace(path), ""
+    except UserError as exc:
+        return None, str(exc)
+
+
+@needs_shared
+def test_random_trees_tick_as_btcpp_ticks_them(tmp_path):
+    pytest.importorskip("behaviortreepy")
+    seeds = range(DIFF_FIRST_SEED, DIFF_FIRST_SEED + DIFF_TREES)
+    t = differential(seeds, tmp_path)
+    print(
+        f"differential: seeds {seeds.start}..{seeds.stop - 1}: {t.matched} matched, {t.refused} refused by "
+        f"both, {t.duplicate_ids} with a duplicate tree ID refused by Spotter, {len(t.mismatches)} mismatches"
+    )
+    assert not t.mismatches, "\n".join(t.mismatches[:5])
+    assert t.matched >= len(seeds) // 2  # most generated trees are valid and really compared

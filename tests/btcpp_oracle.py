@@ -28,7 +28,8 @@ for line in sys.stdin:
         values = {}
         for key in sorted(bb.get_keys()):
             try:
-                values[key] = bb.get_double(key) if key != "trace" and not key.startswith("s") else bb.get_string(key)
+                text = key == "trace" or key.startswith("s")
+                values[key] = bb.get_string(key) if text else bb.get_double(key)
             except Exception:
                 try:
                     values[key] = bb.get_string(key)

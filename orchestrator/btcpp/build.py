@@ -10,6 +10,7 @@ The only attributes accepted without meaning are the editor's own that BT.CPP ig
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Mapping, MutableMapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,6 +109,7 @@ class _Builder:
         self.trees: dict[str, XmlNode] = {}
         self.models: dict[str, XmlNode] = {}
         self.uid = 0
+        self.names: list[str] = []
 
     def err(self, x: XmlNode, message: str) -> UserError:
         return UserError(self.p, f"line {x.line}", message)
@@ -214,17 +216,19 @@ class _Builder:
                 raise self.err(x, f"Attribute [ID] is mandatory in <{tag}>")
             type_id = x.attrs["ID"]
         elif tag == "SubTree":
-            return self.build_subtree(x, scope, stack)
+            with self.named(x):
+                return self.build_subtree(x, scope, stack)
         else:
             if "ID" in x.attrs:
                 raise self.err(x, f"Attribute [ID] is not allowed in <{tag}>")
             type_id = tag
         if type_id in REFUSED:
             raise self.err(x, f"<{type_id}> is a BT.CPP node that Spotter refuses: {REFUSED[type_id]}")
-        name = x.attrs.get("name", type_id)
+        name = self.display_name(x.attrs.get("name", type_id))
         ports, pre, post = self.split_attributes(x, type_id)
         if type_id in STANDARD:
-            node = self.build_standard(x, type_id, name, ports, scope, stack)
+            with self.named(x):
+                node = self.build_standard(x, type_id, name, ports, scope, stack)
         elif type_id in self.leaves:
             if x.children:
                 raise self.err(x, f"leaf <{type_id}> cannot have children")
@@ -246,6 +250,22 @@ class _Builder:
             )
         node._btcpp = n.BtState(scope=scope, enums=self.enums, tag=type_id, line=x.line, pre=pre, post=post)
         return node
+
+    def display_name(self, name: str) -> str:
+        """py_trees' name of a node: its named ancestors' names and its own, dot-separated, as
+        py_trees' XML parser names them (so run records and tests read the same)."""
+        return ".".join([*self.names, name])
+
+    @contextlib.contextmanager
+    def named(self, x: XmlNode):
+        explicit = x.attrs.get("name")
+        if explicit:
+            self.names.append(explicit)
+        try:
+            yield
+        finally:
+            if explicit:
+                self.names.pop()
 
     def split_attributes(self, x: XmlNode, type_id: str) -> tuple[dict[str, str], dict, dict]:
         allowed = self.port_names(type_id)
@@ -389,7 +409,8 @@ class _Builder:
             else:
                 child_scope.set_literal(attr, _typed_literal(value))
         body = self.build_tree(sid, child_scope, stack)
-        node = n.SubTree(name or sid, children=[body])
+        # this SubTree's own name is already on self.names (see build_node)
+        node = n.SubTree(".".join(self.names) if name else self.display_name(sid), children=[body])
         node._btcpp = n.BtState(scope=scope, enums=self.enums, tag="SubTree", line=x.line, pre=pre, post=post)
         return node
 

@@ -44,11 +44,15 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument(
         "--site", type=Path, default=SIM_LAB, help="site file (default: the bundled simulated lab)"
     )
+    v.add_argument(
+        "--main", help="ID of the tree to run (default: main_tree_to_execute, or the one no other includes)"
+    )
     v.set_defaults(func=_validate)
 
     s = sub.add_parser("show", help="print a tree file as a unicode tree")
     s.add_argument("tree", type=Path)
     s.add_argument("--site", type=Path, default=SIM_LAB)
+    s.add_argument("--main", help="ID of the tree to show")
     s.set_defaults(func=_show)
 
     r = sub.add_parser("run", help="tick a tree until it succeeds or fails")
@@ -58,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     world.add_argument("--stub", action="store_true", help="scripted stub world (no robots, no perception)")
     world.add_argument(
         "--sim", action="store_true", help="embedded simulation: world and agents started as processes"
+    )
+    r.add_argument(
+        "--main", help="ID of the tree to run (default: main_tree_to_execute, or the one no other includes)"
     )
     r.add_argument("--record", type=Path, help="run record directory (default: runs/<timestamp>/)")
     r.add_argument(
@@ -189,7 +196,7 @@ def _sim(args: argparse.Namespace) -> int:
 
 def _validate(args: argparse.Namespace) -> int:
     site = load_site(args.site)
-    load_run_tree(args.tree, site)
+    load_run_tree(args.tree, site, args.main)
     print(f"{args.tree}: ok (site {site.name}: robots {', '.join(site.robots)})")
     return 0
 
@@ -203,7 +210,7 @@ def _trace(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     site = load_site(args.site)
-    print(py_trees.display.unicode_tree(load_run_tree(args.tree, site).root))
+    print(py_trees.display.unicode_tree(load_run_tree(args.tree, site, args.main).root))
     return 0
 
 
@@ -215,7 +222,7 @@ def _run(args: argparse.Namespace) -> int:
     site = load_site(args.site or SIM_LAB)
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
-    tree = load_run_tree(args.tree, site)
+    tree = load_run_tree(args.tree, site, args.main)
     run_kwargs = dict(
         record_dir=record,
         rate_hz=args.rate,

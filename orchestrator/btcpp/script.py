@@ -192,6 +192,10 @@ def parse(code: str) -> list[Node]:
     try:
         stmts = _Build().transform(_PARSER.parse(code))
     except lark.exceptions.UnexpectedInput as exc:
+        token = getattr(exc, "token", None)
+        if isinstance(exc, lark.exceptions.UnexpectedEOF) or (token is not None and token.type == "$END"):
+            col = len(code) + 1
+            raise ScriptSyntaxError(f"syntax error at column {col}: unexpected end of script", col) from None
         col = getattr(exc, "column", 1) or 1
         near = code[max(0, col - 1) : col + 9]
         raise ScriptSyntaxError(f"syntax error at column {col} (near '{near}')", col) from None

@@ -8,6 +8,7 @@ port values are checked against the site by :func:`orchestrator.tree_validation.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +41,13 @@ def leaf_kinds(path: Path, site: Site, context: LeafContext) -> dict[str, LeafKi
                 leaf.setup_ports(port_remappings=remap)
             except (KeyError, ValueError) as exc:
                 raise UserError(str(path), "", f"<{cls.__name__}> '{name}': {exc}") from None
+            typed = {
+                remap[p]: info.data_type
+                for p, info in cls.input_ports().items()
+                if p in remap and info.data_type in (bool, int, float) and not remap[p].startswith(CONST_PREFIX)
+            }
+            if typed:
+                leaf._btcpp_before_tick = functools.partial(_convert_numbers, scope.store, typed)
             return leaf
 
         def check(element: XmlNode) -> None:
@@ -48,6 +56,21 @@ def leaf_kinds(path: Path, site: Site, context: LeafContext) -> dict[str, LeafKi
         return LeafKind(build, check, frozenset([*cls.input_ports(), *cls.output_ports()]))
 
     return {tag: kind(cls) for tag, cls in LEAVES.items()}
+
+
+def _convert_numbers(store, typed: dict[str, type]) -> None:
+    """BT.CPP converts a number between a leaf's port type and what a script stored (scripts store
+    every number and boolean as a double); py_trees' ports do not, so convert exact values here."""
+    for key, typ in typed.items():
+        value = store.get(key)
+        if type(value) is typ or not isinstance(value, (bool, int, float)):
+            continue
+        if typ is bool and value in (0, 1):
+            store[key] = bool(value)
+        elif typ is int and not isinstance(value, bool) and float(value).is_integer():
+            store[key] = int(value)
+        elif typ is float and not isinstance(value, bool):
+            store[key] = float(value)
 
 
 def load_tree(

@@ -180,3 +180,37 @@ def test_subtree_ports_scope_as_btcpp(tmp_path, remap, expected):
         """,
     )
     assert trace(path)["blackboard"]["v"] == expected
+
+
+def _tick_task_tree(tmp_path, body, ticks=3):
+    import py_trees
+
+    from behaviours.context import LeafContext
+    from orchestrator.site import load_site
+    from orchestrator.tree_loader import load_tree
+    from tests.stub_tree import SIM_LAB
+
+    site = load_site(SIM_LAB)
+    context = LeafContext(drivers={}, roles=site.roles(), spots=site.spots(), arms=site.arms())
+    root = load_tree(_main_tree(tmp_path, body), site, context)
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(timeout=5.0)
+    for _ in range(ticks):
+        tree.tick()
+        if root.status in (py_trees.common.Status.SUCCESS, py_trees.common.Status.FAILURE):
+            break
+    return root
+
+
+def test_scripts_and_leaves_share_the_blackboard_and_leaves_take_pre_conditions(tmp_path):
+    from py_trees.common import Status
+
+    body = (
+        '<Sequence><Script code="ok:=true; n:=0"/><CheckFlag name="flag" value="{ok}"/>'
+        '<CheckFlag name="skipped" value="{ok}" expected="false" _skipIf="n == 0" _post="n:=n+1"/>'
+        '<ScriptCondition code="n == 0"/></Sequence>'
+    )
+    root = _tick_task_tree(tmp_path, body)
+    assert root.status is Status.SUCCESS  # the failing CheckFlag was skipped, and its _post not run
+    flag = [b for b in root.iterate() if b.name == "flag"][0]
+    assert flag.status is Status.SUCCESS

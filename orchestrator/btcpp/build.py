@@ -248,7 +248,10 @@ class _Builder:
                 f"unknown node <{type_id}>: expected a BT.CPP standard node (Sequence, Fallback, Parallel, "
                 f"Script, ...), a SubTree or a leaf ({known})",
             )
-        node._btcpp = n.BtState(scope=scope, enums=self.enums, tag=type_id, line=x.line, pre=pre, post=post)
+        hook = getattr(node, "_btcpp_before_tick", None)
+        node._btcpp = n.BtState(
+            scope=scope, enums=self.enums, tag=type_id, line=x.line, pre=pre, post=post, before_tick=hook
+        )
         return node
 
     def display_name(self, name: str) -> str:

@@ -52,6 +52,7 @@ class BtState:
     status: str = IDLE
     pre: dict[str, ScriptFn] = field(default_factory=dict)
     post: dict[str, ScriptFn] = field(default_factory=dict)
+    before_tick: Any = None  # a leaf's hook run before each of its ticks (see tree_loader)
 
     def env(self) -> Environment:
         return Environment(self.scope, self.enums)
@@ -132,6 +133,8 @@ def execute_tick(node: py_trees.behaviour.Behaviour) -> str:
     elif isinstance(node, BtNode):
         new = node.bt_tick()
     else:
+        if state(node).before_tick is not None:
+            state(node).before_tick()
         new = _tick_leaf(node)
     if new == IDLE:  # e.g. WhileDoElse over a skipped condition: BT.CPP's setStatus throws
         raise TreeAbort(node, f"Node [{node.name}]: you are not allowed to set manually the status to IDLE")

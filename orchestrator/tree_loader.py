@@ -44,7 +44,9 @@ def leaf_kinds(path: Path, site: Site, context: LeafContext) -> dict[str, LeafKi
             typed = {
                 remap[p]: info.data_type
                 for p, info in cls.input_ports().items()
-                if p in remap and info.data_type in (bool, int, float) and not remap[p].startswith(CONST_PREFIX)
+                if p in remap
+                and info.data_type in (bool, int, float)
+                and not remap[p].startswith(CONST_PREFIX)
             }
             if typed:
                 leaf._btcpp_before_tick = functools.partial(_convert_numbers, scope.store, typed)

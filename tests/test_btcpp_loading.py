@@ -214,3 +214,45 @@ def test_scripts_and_leaves_share_the_blackboard_and_leaves_take_pre_conditions(
     assert root.status is Status.SUCCESS  # the failing CheckFlag was skipped, and its _post not run
     flag = [b for b in root.iterate() if b.name == "flag"][0]
     assert flag.status is Status.SUCCESS
+
+
+LEAVES_OF_THE_PAPER = {
+    "detect_target",
+    "sweep_viewpoints",
+    "share_pose",
+    "grasp_short_edge",
+    "choose_free_spot",
+    "place_object",
+    "verify_placement",
+}
+
+
+def _leaf_events(tree_file, record):
+    import json
+
+    from orchestrator import worlds
+    from orchestrator.site import load_site
+    from orchestrator.tree_loader import load_run_tree
+    from tests.stub_tree import SIM_LAB
+
+    site = load_site(SIM_LAB)
+    result = worlds.run_on_stub(load_run_tree(tree_file, site), site, 0, record_dir=record, rate_hz=0.0)
+    events = [json.loads(line) for line in (record / "events.jsonl").read_text().splitlines()]
+    leaves = [
+        (e["tick"], e["node"].split(".")[-1], e["status"])
+        for e in events
+        if e.get("type") == "status" and e["node"].split(".")[-1] in LEAVES_OF_THE_PAPER
+    ]
+    return result, leaves
+
+
+def test_groot2_form_of_the_paper_tree_runs_as_the_plain_one(tmp_path):
+    from tests.stub_tree import REPO
+
+    plain, plain_events = _leaf_events(REPO / "trees" / "paper_original.xml", tmp_path / "plain")
+    groot, groot_events = _leaf_events(REPO / "trees" / "paper_original_groot2.xml", tmp_path / "groot2")
+    assert plain.outcome == groot.outcome == "SUCCESS"
+    assert plain.ticks == groot.ticks
+    assert groot_events == plain_events
+    assert {name for _, name, _ in plain_events} == LEAVES_OF_THE_PAPER
+    assert groot.report["placement"] == plain.report["placement"]

@@ -110,3 +110,50 @@ def test_random_trees_tick_as_btcpp_ticks_them(tmp_path):
     )
     assert not t.mismatches, "\n".join(t.mismatches[:5])
     assert t.matched >= len(seeds) // 2  # most generated trees are valid and really compared
+
+
+# Standard nodes and forms gen.py does not generate, each after <Script code="c:=0; t:=''"/>.
+OTHER_NODES = [
+    '<Sleep msec="0"/>',
+    '<Delay delay_msec="0"><AlwaysSuccess/></Delay>',
+    '<Timeout msec="1000"><AlwaysFailure/></Timeout>',
+    '<Switch3 variable="{c}" case_1="1" case_2="0" case_3="x"><AlwaysFailure/>'
+    "<Script code=\"t:=t..'b'\"/><AlwaysFailure/><AlwaysFailure/></Switch3>",
+    '<UnsetBlackboard key="t"/>',
+    '<SetBlackboard output_key="n" value="{c}"/>',
+    '<AsyncSequence><Script code="c+=1"/><Script code="c+=1"/></AsyncSequence>',
+    '<AsyncFallback><AlwaysFailure/><Script code="c+=1"/></AsyncFallback>',
+    '<Action ID="AlwaysSuccess" _post="c:=5"/>',
+    '<Precondition if="c==0" else="RUNNING"><AlwaysSuccess/></Precondition>',
+    '<Script code="@c:=4"/>',
+    "<RunOnce><AlwaysFailure/></RunOnce>",
+    '<Parallel success_count="-1" failure_count="-1"><AlwaysSuccess/><AlwaysFailure/></Parallel>',
+]
+
+
+@pytest.fixture(scope="module")
+def oracle():
+    pytest.importorskip("behaviortreepy")
+    with BtcppOracle() as o:
+        yield o
+
+
+@pytest.mark.parametrize("body", OTHER_NODES)
+def test_other_standard_nodes_tick_as_btcpp(body, tmp_path, oracle):
+    path = tmp_path / "t.xml"
+    path.write_text(
+        '<root BTCPP_format="4" main_tree_to_execute="Main"><BehaviorTree ID="Main"><Sequence>'
+        f"<Script code=\"c:=0; t:=''\"/>{body}</Sequence></BehaviorTree></root>"
+    )
+    assert trace(path) == oracle.ask(path.read_text())
+
+
+@needs_shared
+def test_spotter_trace_prints_one_json_line_in_the_corpus_shape(capsys):
+    from orchestrator.cli import main
+
+    case = CORPUS[0]
+    assert main(["trace", str(case)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 1
+    assert json.loads(lines[0]) == json.loads(case.with_suffix(".json").read_text())

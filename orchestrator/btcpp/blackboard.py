@@ -87,27 +87,43 @@ class Scope:
 
 
 class PyTreesStore(MutableMapping):
-    """py_trees' global blackboard as a store, so scripts and Spotter's leaves share values."""
+    """py_trees' global blackboard as a store, so scripts and Spotter's leaves share values.
+
+    An entry that exists without a value (BT.CPP: created but not initialised) is kept out of
+    py_trees' storage, so a leaf reading it finds no data, as BT.CPP's ``getInput`` does.
+    """
 
     def __init__(self) -> None:
         import py_trees
 
         self._bb = py_trees.blackboard.Blackboard
+        self._empty: set[str] = set()
 
     def __getitem__(self, key: str) -> Any:
-        return self._bb.storage[key]
+        if key in self._bb.storage:
+            return self._bb.storage[key]
+        if key in self._empty:
+            return EMPTY
+        raise KeyError(key)
 
     def __setitem__(self, key: str, value: Any) -> None:
+        if value is EMPTY:
+            self._empty.add(key)
+            if key in self._bb.storage:
+                self._bb.unset(key)
+            return
+        self._empty.discard(key)
         self._bb.set(key, value)
 
     def __delitem__(self, key: str) -> None:
+        self._empty.discard(key)
         self._bb.unset(key)
 
     def __iter__(self):
-        return iter(list(self._bb.storage))
+        return iter([*self._bb.storage, *(k for k in self._empty if k not in self._bb.storage)])
 
     def __len__(self) -> int:
-        return len(self._bb.storage)
+        return len(list(iter(self)))
 
     def __contains__(self, key: object) -> bool:
-        return key in self._bb.storage
+        return key in self._bb.storage or key in self._empty

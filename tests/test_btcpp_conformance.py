@@ -113,9 +113,9 @@ def test_random_trees_tick_as_btcpp_ticks_them(tmp_path):
 
 
 # Standard nodes and forms gen.py does not generate, each after <Script code="c:=0; t:=''"/>.
+# (Not Delay: BT.CPP's answer depends on its timer thread, even for delay_msec=0.)
 OTHER_NODES = [
     '<Sleep msec="0"/>',
-    '<Delay delay_msec="0"><AlwaysSuccess/></Delay>',
     '<Timeout msec="1000"><AlwaysFailure/></Timeout>',
     '<Switch3 variable="{c}" case_1="1" case_2="0" case_3="x"><AlwaysFailure/>'
     "<Script code=\"t:=t..'b'\"/><AlwaysFailure/><AlwaysFailure/></Switch3>",

@@ -256,3 +256,22 @@ def test_groot2_form_of_the_paper_tree_runs_as_the_plain_one(tmp_path):
     assert groot_events == plain_events
     assert {name for _, name, _ in plain_events} == LEAVES_OF_THE_PAPER
     assert groot.report["placement"] == plain.report["placement"]
+
+
+def test_two_subtrees_with_the_same_name_are_refused(tmp_path, capsys):
+    path = _write(
+        tmp_path,
+        """\
+        <root BTCPP_format="4" main_tree_to_execute="Main">
+          <BehaviorTree ID="Main">
+            <Sequence>
+              <SubTree ID="S" name="step"/>
+              <SubTree ID="S" name="step"/>
+            </Sequence>
+          </BehaviorTree>
+          <BehaviorTree ID="S"><AlwaysSuccess/></BehaviorTree>
+        </root>
+        """,
+    )
+    code, out = _validate(capsys, path)
+    assert code == 2 and "line 5: Duplicate SubTree path 'step'" in out

@@ -110,6 +110,7 @@ class _Builder:
         self.models: dict[str, XmlNode] = {}
         self.uid = 0
         self.names: list[str] = []
+        self.subtree_paths: set[str] = set()
 
     def err(self, x: XmlNode, message: str) -> UserError:
         return UserError(self.p, f"line {x.line}", message)
@@ -405,6 +406,13 @@ class _Builder:
                 remap[pname] = default
         name = x.attrs.get("name")
         path = scope.prefix + (name if name else f"{sid}::{self.uid}") + "/"
+        if path in self.subtree_paths:
+            raise self.err(
+                x,
+                f"Duplicate SubTree path '{path.strip('/')}': SubTrees under the same parent need "
+                "different names (BehaviorTree.CPP 4.10 refuses it too)",
+            )
+        self.subtree_paths.add(path)
         child_scope = Scope(self.store, prefix=path, parent=scope, autoremap=autoremap)
         for attr, value in remap.items():
             if n.is_blackboard_ref(value):

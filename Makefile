@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: test lint demo bench clean
+.PHONY: test lint demo bench clean conformance
 
 $(STAMP): pyproject.toml
 	@# The RealSense wheel needs Debian's libusb-1.0-0 to import.
@@ -27,6 +27,11 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+
+# BT.CPP conformance: the shared corpus and BTCPP_DIFF_TREES random trees against BT.CPP itself
+# (behaviortreepy), seeds from BTCPP_DIFF_SEED (CI runs 100 of them).
+conformance: $(STAMP)
+	BTCPP_DIFF_TREES=$${BTCPP_DIFF_TREES:-1000} $(PY) -m pytest -q -s tests/test_btcpp_conformance.py
 
 demo: $(STAMP)
 	$(VENV)/bin/spotter run trees/cooperative_pick_place.xml --sim

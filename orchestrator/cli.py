@@ -45,11 +45,15 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument(
         "--site", type=Path, default=SIM_LAB, help="site file (default: the bundled simulated lab)"
     )
+    v.add_argument(
+        "--main", help="ID of the tree to run (default: main_tree_to_execute, or the one no other includes)"
+    )
     v.set_defaults(func=_validate)
 
     s = sub.add_parser("show", help="print a tree file as a unicode tree")
     s.add_argument("tree", type=Path)
     s.add_argument("--site", type=Path, default=SIM_LAB)
+    s.add_argument("--main", help="ID of the tree to show")
     s.set_defaults(func=_show)
 
     r = sub.add_parser("run", help="tick a tree until it succeeds or fails")
@@ -59,6 +63,9 @@ def _parser() -> argparse.ArgumentParser:
     world.add_argument("--stub", action="store_true", help="scripted stub world (no robots, no perception)")
     world.add_argument(
         "--sim", action="store_true", help="embedded simulation: world and agents started as processes"
+    )
+    r.add_argument(
+        "--main", help="ID of the tree to run (default: main_tree_to_execute, or the one no other includes)"
     )
     r.add_argument("--record", type=Path, help="run record directory (default: runs/<timestamp>/)")
     r.add_argument(
@@ -106,6 +113,14 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--time-scale", type=float, default=10.0)
     c.add_argument("--connect-timeout", type=float, default=15.0)
     c.set_defaults(func=_calibrate, rate=0.0, timeout=None, quiet=True)
+
+    t = sub.add_parser(
+        "trace", help="tick a tree of BT.CPP standard nodes (no robots) and print its statuses"
+    )
+    t.add_argument("tree", type=Path)
+    t.add_argument("--max-ticks", type=int, default=40, help="stop after this many ticks (default 40)")
+    t.add_argument("--main", help="ID of the tree to run (default: main_tree_to_execute)")
+    t.set_defaults(func=_trace)
 
     pl = sub.add_parser("plot", help="draw the figures of a run record again")
     pl.add_argument("record", type=Path, help="run record directory (holds report.json)")
@@ -206,14 +221,21 @@ def _sim(args: argparse.Namespace) -> int:
 
 def _validate(args: argparse.Namespace) -> int:
     site = load_site(args.site)
-    load_run_tree(args.tree, site)
+    load_run_tree(args.tree, site, args.main)
     print(f"{args.tree}: ok (site {site.name}: robots {', '.join(site.robots)})")
+    return 0
+
+
+def _trace(args: argparse.Namespace) -> int:
+    from orchestrator.btcpp.trace import trace_json
+
+    print(trace_json(args.tree, args.max_ticks, args.main))
     return 0
 
 
 def _show(args: argparse.Namespace) -> int:
     site = load_site(args.site)
-    print(py_trees.display.unicode_tree(load_run_tree(args.tree, site).root))
+    print(py_trees.display.unicode_tree(load_run_tree(args.tree, site, args.main).root))
     return 0
 
 
@@ -225,7 +247,7 @@ def _run(args: argparse.Namespace) -> int:
     site = load_site(args.site or SIM_LAB)
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
-    tree = load_run_tree(args.tree, site)
+    tree = load_run_tree(args.tree, site, args.main)
     display = make_display(quiet=args.quiet, title=f"{args.tree.name} ({_mode(args)})")
     run_kwargs = dict(
         record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=display, groot_port=args.groot

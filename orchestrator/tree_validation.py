@@ -142,3 +142,8 @@ def _walk(
         f"unknown node <{tag}>: expected a control node (Sequence, Fallback, Parallel, a decorator, "
         f"SubTree) or a leaf ({known})",
     )
+
+
+def check_leaf(node: XmlNode, path: str, cls: type, site: Site) -> None:
+    """Check one leaf element's port values (``node`` holds only ``name`` and its ports)."""
+    check_leaf_ports(path, f"line {node.line}", node.tag, node.attrs, cls, site)

@@ -1,7 +1,6 @@
 """Run records carry a .btlog in BT.CPP's FileLogger2 format, as BT.CPP itself writes it."""
 
 import json
-import re
 import time
 import xml.etree.ElementTree as ET
 
@@ -57,16 +56,20 @@ def test_header_numbers_and_names_nodes_as_bt_cpp_s_own_file_logger_does(tmp_pat
     rec = _run(tmp_path, tree)
     ours = _structure(read_btlog(rec / "run.btlog").xml)
 
-    # BT.CPP's FileLogger2 on the same tree (leaves registered without ports, so the ports go).
-    text = re.sub(
-        r'\s(?!name=|ID=|BTCPP_format=|main_tree_to_execute=)[A-Za-z_]+="[^"]*"', "", tree.read_text()
-    )
+    # BT.CPP's FileLogger2 on the same tree (leaves registered without ports, so their ports go).
+    doc = ET.fromstring(tree.read_bytes())
+    for element in doc.iter():
+        if element.tag in LEAVES:
+            for attr in [a for a in element.attrib if a != "name"]:
+                del element.attrib[attr]
     factory = bt.BehaviorTreeFactory()
     for tag in LEAVES:
         register = factory.register_simple_condition if tag == "CheckFlag" else factory.register_simple_action
         register(tag, lambda node: bt.NodeStatus.SUCCESS)
     reference = tmp_path / "reference.btlog"
-    logger = bt.FileLogger(factory.create_tree_from_text(text), str(reference))
+    main = doc.get("main_tree_to_execute") or _single_root_tree(doc)  # Groot2 files do not name it
+    factory.register_behavior_tree_from_text(ET.tostring(doc, encoding="unicode"))
+    logger = bt.FileLogger(factory.create_tree(main), str(reference))
     logger.flush()
     del logger  # the destructor joins BT.CPP's writer thread and closes the file
     theirs = read_btlog(reference)
@@ -74,6 +77,13 @@ def test_header_numbers_and_names_nodes_as_bt_cpp_s_own_file_logger_does(tmp_pat
     assert ET.fromstring(theirs.xml).find("BehaviorTree").get("ID") == (
         ET.fromstring(read_btlog(rec / "run.btlog").xml).find("BehaviorTree").get("ID")
     )
+
+
+def _single_root_tree(doc: ET.Element) -> str:
+    """The one BehaviorTree no SubTree includes (how BT.CPP users pick a Groot2 file's main tree)."""
+    included = {s.get("ID") for s in doc.iter("SubTree")}
+    (main,) = [t.get("ID") for t in doc.iter("BehaviorTree") if t.get("ID") not in included]
+    return main
 
 
 def test_a_file_that_is_not_a_btlog_is_refused_naming_it(tmp_path):

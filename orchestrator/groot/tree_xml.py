@@ -81,9 +81,18 @@ def tree_xml(root: py_trees.behaviour.Behaviour, tree_id: str) -> str:
     uids = node_uids(root)
 
     def add(node: py_trees.behaviour.Behaviour, parent: ET.Element) -> None:
-        elem = ET.SubElement(
-            parent, registration_id(node), name=short_name(node), _uid=str(uids[str(node.id)])
-        )
+        uid = str(uids[str(node.id)])
+        sid = getattr(node, "subtree_id", None)
+        if sid is not None:
+            # BT.CPP writes a SubTree as a reference and its body as a BehaviorTree of its own.
+            fullpath = node.subtree_fullpath
+            attrs = {k: v for k, v in node.subtree_attrs.items() if k != "ID"}
+            ET.SubElement(parent, "SubTree", ID=sid, _fullpath=fullpath, _uid=uid, **attrs)
+            body = ET.SubElement(doc, "BehaviorTree", ID=sid, _fullpath=fullpath)
+            for child in node.children:
+                add(child, body)
+            return
+        elem = ET.SubElement(parent, registration_id(node), name=short_name(node), _uid=uid)
         for child in node.children:
             add(child, elem)
 

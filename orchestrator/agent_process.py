@@ -1,9 +1,13 @@
-"""Process mains of `spotter agent` and `spotter sim-world`: serve until SIGTERM or Ctrl-C."""
+"""Process mains of `spotter router`, `spotter agent` and `spotter sim-world`: serve until
+SIGINT, SIGTERM or SIGHUP (or, when started by another Spotter process, until that parent dies).
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import os
 import signal
 import sys
 import threading
@@ -12,17 +16,67 @@ from pathlib import Path
 
 import zenoh
 
-from drivers.zenoh.agent import RobotAgent
-from drivers.zenoh.config import client_config
+from drivers.zenoh.agent import AlreadyServed, RobotAgent, check_unserved
+from drivers.zenoh.config import Credentials, ZenohSettings, open_client, router_config
 from orchestrator.errors import UserError
 from orchestrator.site import Site, load_site
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+PARENT_ENV = "SPOTTER_PARENT_PID"  # set by sim_launch: its children exit when it dies
+
 
 def _until_signalled() -> threading.Event:
+    """An event set by any stop signal, or when the Spotter process that started us is gone.
+
+    Watching the parent is what leaves no orphans after a SIGKILL of `spotter run --sim`: the
+    children cannot be told, so they notice they were re-parented.
+    """
     done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: done.set())
-    signal.signal(signal.SIGINT, lambda *_: done.set())
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, lambda *_: done.set())
+    parent = os.environ.get(PARENT_ENV)
+    if parent and parent.isdigit():
+
+        def watch() -> None:
+            while not done.wait(0.2):
+                if os.getppid() != int(parent):
+                    print("spotter: the process that started me is gone: stopping", flush=True)
+                    done.set()
+
+        threading.Thread(target=watch, name="parent-watch", daemon=True).start()
     return done
+
+
+def _open(
+    z: ZenohSettings, creds: Credentials | None, done: threading.Event, who: str
+) -> zenoh.Session | None:
+    """A client session of the router, waiting for it as long as needed but never deaf to signals."""
+    return open_client(
+        z,
+        creds,
+        interrupted=done.is_set,
+        on_wait=lambda: print(f"{who}: waiting for the Zenoh router at {z.router}", flush=True),
+    )
+
+
+def serve_router(args: argparse.Namespace) -> int:
+    """The site's standing Zenoh router: agents, orchestrators and viewers connect to it."""
+    site = load_site(args.site)
+    z = site.zenoh
+    done = _until_signalled()
+    try:
+        session = zenoh.open(router_config(z))
+    except zenoh.ZError as exc:
+        raise UserError(str(args.site), "zenoh.router", f"cannot listen on {z.router}: {exc}") from None
+    with session:
+        access = "access control on" if z.access_control else "no access control"
+        print(
+            f"spotter router: serving site {site.name} on {z.router} (prefix {z.prefix}, {access})",
+            flush=True,
+        )
+        done.wait()
+    print("spotter router: stopped", flush=True)
+    return 0
 
 
 def _scene(path: Path):
@@ -57,7 +111,15 @@ def serve_world(args: argparse.Namespace) -> int:
         for c, s in zip(scene.objects, scene.initial_states())
     ]
     done = _until_signalled()
-    with zenoh.open(client_config(site.zenoh)) as session:
+    z = site.zenoh
+    if z.auth is not None and z.auth.world is None:
+        raise UserError(
+            str(args.site), "zenoh.auth.world", "the simulated world needs its own user on a site with auth"
+        )
+    session = _open(z, z.auth.world if z.auth else None, done, "spotter sim-world")
+    if session is None:
+        return 0
+    with session:
         server = WorldServer(session, WorldState(objects, {}), prefix=site.zenoh.prefix)
         print(
             f"spotter sim-world: serving scene {scene.name} ({len(objects)} objects, seed {args.seed})",
@@ -77,7 +139,13 @@ def serve_agents(args: argparse.Namespace) -> int:
                 str(args.site), "robots", f"no robot '{name}' (robots: {', '.join(sorted(site.robots))})"
             )
     z = site.zenoh
-    creds = z.auth.robots.get(args.robots[0]) if z.auth else None
+    if z.auth is not None:
+        for name in args.robots:
+            if name not in z.auth.robots:
+                raise UserError(
+                    str(args.site), f"zenoh.auth.robots.{name}", "no credentials for this robot's agent"
+                )
+    faults = _faults(args)
     logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="%(asctime)s %(message)s")
     done = _until_signalled()
     with ExitStack() as cleanup:
@@ -90,17 +158,29 @@ def serve_agents(args: argparse.Namespace) -> int:
             if args.sim
             else _hardware_drivers(site, args, cleanup)
         )
-        session = cleanup.enter_context(zenoh.open(client_config(z, creds)))
+        # One session per robot, each with that robot's credentials: access control then
+        # confines every robot to its own key space even when one process serves several.
+        sessions: dict[str, zenoh.Session] = {}
+        for n in args.robots:
+            session = _open(z, z.auth.robots[n] if z.auth else None, done, "spotter agent")
+            if session is None:
+                return 0
+            sessions[n] = cleanup.enter_context(session)
+            try:
+                check_unserved(sessions[n], z.prefix, n)
+            except AlreadyServed as exc:
+                raise UserError(str(args.site), f"robots.{n}", str(exc)) from None
         if drivers is None:
-            drivers = _sim_drivers(site, args, session, cleanup)
+            drivers = _sim_drivers(site, args, sessions, cleanup)
         agents = [
             RobotAgent(
-                session,
+                sessions[n],
                 prefix=z.prefix,
                 name=n,
                 role=site.robots[n].role,
                 driver=drivers[n],
                 state_rate_hz=z.state_rate_hz,
+                faults=faults,
             )
             for n in args.robots
         ]
@@ -113,19 +193,58 @@ def serve_agents(args: argparse.Namespace) -> int:
             flush=True,
         )
         done.wait()
+        print("spotter agent: stopping (goals cancelled, robots stopped)", flush=True)
+    print("spotter agent: stopped", flush=True)
     return 0
 
 
-def _stub_drivers(site: Site, args: argparse.Namespace) -> dict[str, object]:
-    from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
+def _faults(args: argparse.Namespace) -> dict[str, float]:
+    """--fault-drop CMD / --fault-delay CMD=SECONDS: the fault suite's injected reply faults."""
+    from drivers.zenoh.wire import COMMANDS
 
-    world = StubWorld(paper_lab_scenario(seed=args.seed, delays=StubDelays(move=args.stub_move_polls)))
+    faults: dict[str, float] = {c: math.inf for c in getattr(args, "fault_drop", None) or []}
+    for item in getattr(args, "fault_delay", None) or []:
+        command, _, seconds = item.partition("=")
+        try:
+            faults[command] = float(seconds)
+        except ValueError:
+            raise UserError("--fault-delay", item, "expected COMMAND=SECONDS") from None
+    for command, value in faults.items():
+        if command not in COMMANDS or not value >= 0:
+            raise UserError(
+                "--fault", command, f"expected a command ({', '.join(COMMANDS)}) and seconds >= 0"
+            )
+    return faults
+
+
+def _stub_scenario(name: str, **kwargs):
+    """The paper's lab, or a variant for the fault suite."""
+    from sim_stubs.stub.world import StubObject, paper_lab_scenario
+
+    scenario = paper_lab_scenario(**kwargs)
+    if name == "both_spots_occupied":  # a cup on spot B as well (A already holds a bottle)
+        scenario.objects = [*scenario.objects, StubObject("cup", 1.2, 0.8, 0.295, 0.08, 0.08, 0.09)]
+    elif name == "target_absent":  # no bottle anywhere
+        scenario.objects = [o for o in scenario.objects if o.label != "bottle"]
+    return scenario
+
+
+def _stub_drivers(site: Site, args: argparse.Namespace) -> dict[str, object]:
+    from sim_stubs.stub.world import StubDelays, StubWorld
+
+    world = StubWorld(
+        _stub_scenario(
+            getattr(args, "stub_scenario", "paper_lab"),
+            seed=args.seed,
+            delays=StubDelays(move=args.stub_move_polls, grasp=args.stub_grasp_polls),
+        )
+    )
     local = {"monitor": world.monitor, "manipulator": world.manipulator}
     return {n: local[site.robots[n].role] for n in args.robots}
 
 
 def _sim_drivers(
-    site: Site, args: argparse.Namespace, session: zenoh.Session, cleanup: ExitStack
+    site: Site, args: argparse.Namespace, sessions: dict[str, zenoh.Session], cleanup: ExitStack
 ) -> dict[str, object]:
     from drivers.messages import Pose
     from sim_stubs.sim.manipulator import SimManipulator
@@ -133,9 +252,9 @@ def _sim_drivers(
     from sim_stubs.sim.world_server import WorldClient
 
     scene = _scene(args.scene)
-    world = WorldClient(session, prefix=site.zenoh.prefix)
     drivers: dict[str, object] = {}
     for name in args.robots:
+        world = WorldClient(sessions[name], prefix=site.zenoh.prefix)
         robot = site.robots[name]
         start = scene.robots.get(name) or robot.start_pose
         if start is None:

@@ -1,12 +1,14 @@
 """`spotter` command line: validate, show and run task trees.
 
 User mistakes (bad tree or site file, unknown robot...) print one line and exit 2, with no
-traceback. A run exits 0 on SUCCESS, 1 on FAILURE, 130 when interrupted.
+traceback. A run exits 0 on SUCCESS, 1 on FAILURE, 130 when interrupted (SIGINT, SIGTERM or
+SIGHUP: the tree is halted, robots stopped, children stopped and the record written).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -22,6 +24,30 @@ from orchestrator.tree_loader import LoadedTree, load_run_tree
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SIM_LAB = REPO_ROOT / "sites" / "sim_lab.yaml"
 EXIT_USAGE = 2
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop signal, raised in the main thread like Ctrl-C; ``signal_name`` says which."""
+
+    def __init__(self, signal_name: str) -> None:
+        super().__init__(signal_name)
+        self.signal_name = signal_name
+
+
+def _interrupt_on_signals() -> None:
+    """SIGINT, SIGTERM and SIGHUP interrupt the main thread once; later ones are ignored so the
+    cleanup they started (halt, stop robots, stop children, write the record) is not cut short."""
+    state = {"raised": False}
+
+    def handler(signum: int, _frame: object) -> None:
+        if state["raised"]:
+            print("spotter: stopping, please wait", file=sys.stderr, flush=True)
+            return
+        state["raised"] = True
+        raise Interrupted(signal.Signals(signum).name)
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, handler)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -118,7 +144,27 @@ def _parser() -> argparse.ArgumentParser:
     )
     _sim_options(a)
     a.add_argument("--stub-move-polls", type=int, default=2, help="polls (at 50 Hz) a stub motion takes")
+    a.add_argument("--stub-grasp-polls", type=int, default=2, help="polls (at 50 Hz) a stub grasp takes")
+    a.add_argument(
+        "--stub-scenario",
+        choices=("paper_lab", "both_spots_occupied", "target_absent"),
+        default="paper_lab",
+        help="--stub: the scripted world (fault suite variants)",
+    )
+    a.add_argument(
+        "--fault-drop", action="append", metavar="COMMAND", help="fault suite: never answer this command"
+    )
+    a.add_argument(
+        "--fault-delay",
+        action="append",
+        metavar="COMMAND=SECONDS",
+        help="fault suite: answer this command late",
+    )
     a.set_defaults(func=lambda args: _lazy("serve_agents")(args))
+
+    ro = sub.add_parser("router", help="run the site's Zenoh router (agents, orchestrators, viewers connect)")
+    ro.add_argument("--site", type=Path, default=SIM_LAB)
+    ro.set_defaults(func=lambda args: _lazy("serve_router")(args))
 
     w = sub.add_parser("sim-world", help="serve the simulated world (started by `spotter sim`)")
     w.add_argument("--site", type=Path, default=SIM_LAB)
@@ -152,28 +198,35 @@ def _lazy(name: str):
 
 
 def _sim(args: argparse.Namespace) -> int:
-    from orchestrator.sim_launch import SimProcesses
+    from orchestrator.sim_launch import SimProcesses, router_reachable
 
     site = load_site(args.site)
-    procs = SimProcesses(
-        site=args.site,
-        scene=args.scene,
-        robots=list(site.robots),
-        seed=args.seed,
-        log_dir=args.logs,
-        time_scale=args.time_scale,
-    )
-    with procs:
-        print(
-            f"spotter sim: world and agents ({', '.join(site.robots)}) started; they connect to {site.zenoh.router} when an orchestrator runs "
-            f"(`spotter run TREE --site {args.site}`). Logs in {args.logs}/. Ctrl-C stops.",
-            flush=True,
+    _interrupt_on_signals()
+    try:
+        own_router = not router_reachable(site)
+        procs = SimProcesses(
+            site=args.site,
+            scene=args.scene,
+            robots=list(site.robots),
+            seed=args.seed,
+            log_dir=args.logs,
+            time_scale=args.time_scale,
+            router=own_router,
         )
-        try:
+        with procs:
+            router = "a router of its own" if own_router else "the running router"
+            print(
+                f"spotter sim: world and agents ({', '.join(site.robots)}) started on {router} at {site.zenoh.router} "
+                f"(prefix {site.zenoh.prefix}); run trees with `spotter run TREE --site {args.site}`. "
+                f"Logs in {args.logs}/. Ctrl-C stops.",
+                flush=True,
+            )
+            procs.wait_ready(30.0)
             while all(p.poll() is None for _, p, _ in procs.procs):
                 time.sleep(0.2)
-        except KeyboardInterrupt:
-            return 0
+    except KeyboardInterrupt:
+        print("spotter sim: stopped (agents, world and router)", flush=True)
+        return 0
     dead = [name for name, p, _ in procs.procs if p.poll() is not None]
     print(f"spotter sim: {', '.join(dead)} exited; see {args.logs}/", file=sys.stderr)
     return 1
@@ -201,6 +254,7 @@ def _run(args: argparse.Namespace) -> int:
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
     tree = load_run_tree(args.tree, site)
+    _interrupt_on_signals()
     run_kwargs = dict(
         record_dir=record,
         rate_hz=args.rate,
@@ -234,14 +288,12 @@ def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kw
     )
     if not args.quiet:
         where = (
-            f"the SIMULATION of {sim.scene.name} (seed {sim.seed}, {sim.time_scale:g}x real time)"
+            f"the SIMULATION of {sim.scene.name} (seed {sim.seed}, {sim.time_scale:g}x real time) "
+            "over Zenoh (a router, port and key prefix of its own)"
             if sim is not None
-            else "robots"
+            else f"robots over Zenoh (router {site.zenoh.router})"
         )
-        print(
-            f"spotter: running {args.tree} on {where} over Zenoh (router {site.zenoh.router}); "
-            f"record in {run_kwargs['record_dir']}/"
-        )
+        print(f"spotter: running {args.tree} on {where}; record in {run_kwargs['record_dir']}/")
     return worlds.run_on_zenoh(
         tree, site, args.site or SIM_LAB, sim=sim, connect_timeout_s=args.connect_timeout, **run_kwargs
     )

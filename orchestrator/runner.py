@@ -132,8 +132,9 @@ def run_tree(
                 break
             next_tick += period
             time.sleep(max(0.0, next_tick - time.monotonic()))
-    except KeyboardInterrupt:
-        outcome, reason = "INTERRUPTED", f"interrupted by the user at tick {ticks}"
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP raised as one by the cli
+        by = getattr(exc, "signal_name", "") or "the user"
+        outcome, reason = "INTERRUPTED", f"interrupted by {by} at tick {ticks}"
         _halt(root, drivers)
     except Exception as exc:  # a bug or a driver crash: still leave a record behind
         outcome, reason = "FAILURE", f"internal error: {type(exc).__name__}: {exc}"

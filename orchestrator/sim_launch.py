@@ -1,24 +1,67 @@
-"""Start and stop the simulation's processes: the world and one agent per robot.
+"""Start and stop the simulation's processes: a router (when asked), the world and one agent
+per robot.
 
 Each runs ``python -m orchestrator.cli`` in its own process (started fresh, never forked
 from a process holding a Zenoh session), logs to the run record, and is stopped with
-SIGTERM, then SIGKILL if it does not exit.
+SIGTERM, then SIGKILL if it does not exit: agents first (they stop their robots), then the
+world, the router last. Each child also watches its parent and exits when it is gone, so a
+SIGKILL of the launcher leaves no orphans.
 """
 
 from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import yaml
+
 from orchestrator.errors import UserError
+from orchestrator.site import Site
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_SCENE = REPO_ROOT / "sim_stubs" / "scenes" / "paper_lab.yaml"
-READY = {"world": "spotter sim-world: serving", "agent": "spotter agent: serving"}
+READY = {
+    "router": "spotter router: serving",
+    "world": "spotter sim-world: serving",
+    "agent": "spotter agent: serving",
+}
+PARENT_ENV = "SPOTTER_PARENT_PID"
+
+
+def free_port() -> int:
+    """A TCP port free on loopback now (the router binds it a moment later)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def write_run_site(site: Site, path: Path) -> Path:
+    """Write ``site`` (paths already absolute) as a site file the child processes load."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = "# Written by spotter for one run: the router locator and key prefix are this run's own.\n"
+    path.write_text(header + yaml.safe_dump(site.model_dump(mode="json"), sort_keys=False))
+    return path
+
+
+def router_reachable(site: Site, timeout_s: float = 1.0) -> bool:
+    """True when a router answers at the site's locator (with the world's or orchestrator's user)."""
+    from drivers.zenoh.config import open_client
+
+    z = site.zenoh
+    creds = (z.auth.world or z.auth.orchestrator) if z.auth else None
+    try:
+        session = open_client(z, creds, timeout_s=timeout_s)
+    except Exception:  # noqa: BLE001 - anything but a clean connection means no usable router
+        return False
+    if session is None:
+        return False
+    session.close()
+    return True
 
 
 class SimProcesses:
@@ -31,6 +74,8 @@ class SimProcesses:
         seed: world seed (render noise, localisation error).
         log_dir: where each process's output goes.
         time_scale: simulated seconds per wall second.
+        router: also start the site's router (first).
+        agent_args: extra arguments of every agent process.
     """
 
     def __init__(
@@ -42,7 +87,10 @@ class SimProcesses:
         seed: int,
         log_dir: Path,
         time_scale: float = 10.0,
+        router: bool = False,
+        agent_args: tuple[str, ...] = (),
     ) -> None:
+        self.router, self.agent_args = router, agent_args
         self.site, self.scene, self.robots, self.seed, self.log_dir, self.time_scale = (
             site,
             scene,
@@ -65,9 +113,16 @@ class SimProcesses:
             "--time-scale",
             str(self.time_scale),
         ]
-        self._spawn("world", ["sim-world", *common])
-        for robot in self.robots:
-            self._spawn(robot, ["agent", robot, "--sim", *common])
+        try:
+            if self.router:
+                self._spawn("router", ["router", "--site", str(self.site)])
+                self.wait_ready(15.0)  # the others connect at once rather than retrying
+            self._spawn("world", ["sim-world", *common])
+            for robot in self.robots:
+                self._spawn(robot, ["agent", robot, "--sim", *common, *self.agent_args])
+        except BaseException:
+            self.stop()
+            raise
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -81,7 +136,8 @@ class SimProcesses:
                 cwd=REPO_ROOT,
                 stdout=out,
                 stderr=subprocess.STDOUT,
-                start_new_session=True,
+                start_new_session=True,  # a terminal's Ctrl-C reaches us only; we stop them in order
+                env={**os.environ, PARENT_ENV: str(os.getpid())},
             )
         self.procs.append((name, p, log))
 
@@ -93,7 +149,7 @@ class SimProcesses:
         """
         deadline = time.monotonic() + timeout_s
         for name, p, log in self.procs:
-            needle = READY["world" if name == "world" else "agent"]
+            needle = READY.get(name, READY["agent"])
             while needle not in log.read_text():
                 if p.poll() is not None:
                     raise UserError(
@@ -106,16 +162,30 @@ class SimProcesses:
                 time.sleep(0.05)
 
     def stop(self) -> None:
-        for _, p, _ in self.procs:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGTERM)
-        deadline = time.monotonic() + 5.0
-        for _, p, _ in self.procs:
-            try:
-                p.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=5.0)
+        """Agents first (they cancel goals and stop their robots), then the world, then the router."""
+        order = {"router": 2, "world": 1}
+        by_stage: dict[int, list[subprocess.Popen]] = {}
+        for name, p, _ in self.procs:
+            by_stage.setdefault(order.get(name, 0), []).append(p)
+        for stage in sorted(by_stage):
+            group = by_stage[stage]
+            for p in group:
+                _signal_group(p, signal.SIGTERM)
+            deadline = time.monotonic() + 5.0
+            for p in group:
+                try:
+                    p.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    _signal_group(p, signal.SIGKILL)
+                    p.wait(timeout=5.0)
+
+
+def _signal_group(p: subprocess.Popen, sig: int) -> None:
+    if p.poll() is None:
+        try:
+            os.killpg(p.pid, sig)
+        except ProcessLookupError:  # exited since the poll
+            pass
 
 
 def _tail(log: Path, lines: int = 3) -> str:

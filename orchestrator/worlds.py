@@ -8,13 +8,14 @@ and returns the :class:`~orchestrator.runner.RunResult`.
 from __future__ import annotations
 
 import math
-from contextlib import nullcontext
+import uuid
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from orchestrator.errors import UserError
-from orchestrator.run_record import write_report
+from orchestrator.run_record import build_report, write_report
 from orchestrator.runner import RunResult, run_tree
 from orchestrator.site import Site
 from orchestrator.tree_loader import LoadedTree
@@ -59,9 +60,14 @@ def run_on_stub(tree: LoadedTree, site: Site, seed: int, **run_kwargs: Any) -> R
     )
 
 
-def zenoh_report_extra(site: Site, sim: SimOptions | None) -> dict[str, Any]:
-    """report.json keys that say which world a Zenoh run talked to."""
-    extra: dict[str, Any] = {"mode": "zenoh", "router": site.zenoh.router}
+def zenoh_report_extra(site: Site, sim: SimOptions | None, run_id: str = "") -> dict[str, Any]:
+    """report.json keys that say which world a Zenoh run talked to (router, prefix, run id)."""
+    extra: dict[str, Any] = {
+        "mode": "zenoh",
+        "router": site.zenoh.router,
+        "prefix": site.zenoh.prefix,
+        "run_id": run_id,
+    }
     if sim is not None:
         extra.update(
             mode="sim",
@@ -73,6 +79,20 @@ def zenoh_report_extra(site: Site, sim: SimOptions | None) -> dict[str, Any]:
     return extra
 
 
+def sim_site(site: Site, run_id: str, record_dir: Path) -> tuple[Site, Path]:
+    """The site on a free loopback port and a key prefix of this run's own, written to the record.
+
+    Two simulations on one machine then never share a router or a key space.
+    """
+    from orchestrator.sim_launch import free_port, write_run_site
+
+    z = site.zenoh
+    scheme = "tls" if z.tls is not None else "tcp"
+    own = z.with_endpoint(router=f"{scheme}/127.0.0.1:{free_port()}", prefix=f"{z.prefix}-{run_id}")
+    run_site = site.model_copy(update={"zenoh": own})
+    return run_site, write_run_site(run_site, record_dir / "sim-site.yaml")
+
+
 def run_on_zenoh(
     tree: LoadedTree,
     site: Site,
@@ -82,46 +102,91 @@ def run_on_zenoh(
     connect_timeout_s: float,
     **run_kwargs: Any,
 ) -> RunResult:
-    """Tick ``tree`` against robot agents over Zenoh; with ``sim``, start the simulated world and
-    an agent per robot first, and stop them after the run."""
-    from drivers.zenoh.client import RobotUnavailable
-    from drivers.zenoh.fleet import ZenohFleet
+    """Tick ``tree`` against robot agents over Zenoh, as a client of the site's router, after
+    claiming every robot for this run. With ``sim``, first start a router, the simulated world
+    and an agent per robot on a port and prefix of this run's own, and stop them after the run.
+
+    A failure to connect or claim (and an interruption before the first tick) still writes the
+    record, then raises UserError (or returns INTERRUPTED).
+    """
+    from drivers.zenoh.client import ClaimRefused, RobotUnavailable
+    from drivers.zenoh.fleet import RouterUnavailable, ZenohFleet
     from orchestrator.sim_launch import SimProcesses
 
+    run_id = uuid.uuid4().hex[:12]
+    record_dir: Path = run_kwargs["record_dir"]
+    record_dir.mkdir(parents=True, exist_ok=True)
+    if sim is not None:
+        site, site_path = sim_site(site, run_id, record_dir)
     z = site.zenoh
-    with ZenohFleet(z, site.roles(), site.command_timeouts_s) as fleet:
-        processes = (
-            SimProcesses(
-                site=site_path,
-                scene=sim.scene,
-                robots=list(site.robots),
-                seed=sim.seed,
-                log_dir=run_kwargs["record_dir"],
-                time_scale=sim.time_scale,
-            )
-            if sim is not None
-            else nullcontext()
-        )
-        with processes:
+    extra = zenoh_report_extra(site, sim, run_id)
+    with ExitStack() as stack:
+        try:
             if sim is not None:
+                processes = SimProcesses(
+                    site=site_path,
+                    scene=sim.scene,
+                    robots=list(site.robots),
+                    seed=sim.seed,
+                    log_dir=record_dir,
+                    time_scale=sim.time_scale,
+                    router=True,
+                )
+                stack.enter_context(processes)
                 processes.wait_ready(connect_timeout_s)
-            try:
-                fleet.connect(connect_timeout_s)
-            except RobotUnavailable as exc:
-                raise UserError(
-                    str(site_path), "robots", f"{exc} (is `spotter agent` running and pointed at {z.router}?)"
-                ) from None
-            result = run_tree(
-                tree,
-                site=site,
-                drivers=fleet.clients,
-                health_check=fleet.health,
-                extra_report=zenoh_report_extra(site, sim),
-                **run_kwargs,
+            fleet = stack.enter_context(
+                ZenohFleet(
+                    z,
+                    site.roles(),
+                    site.command_timeouts_s,
+                    run_id=run_id,
+                    router_timeout_s=connect_timeout_s,
+                )
             )
+            fleet.connect(connect_timeout_s)
+        except (RouterUnavailable, ClaimRefused) as exc:
+            _early_record(tree, site, record_dir, "FAILURE", str(exc), extra)
+            raise UserError(
+                str(site_path), "zenoh" if isinstance(exc, RouterUnavailable) else "robots", str(exc)
+            ) from None
+        except RobotUnavailable as exc:
+            _early_record(tree, site, record_dir, "FAILURE", str(exc), extra)
+            raise UserError(
+                str(site_path), "robots", f"{exc} (is `spotter agent` running and pointed at {z.router}?)"
+            ) from None
+        except KeyboardInterrupt as exc:
+            reason = f"interrupted by {getattr(exc, 'signal_name', 'SIGINT')} before the first tick"
+            return _early_record(tree, site, record_dir, "INTERRUPTED", reason, extra)
+        except UserError as exc:
+            _early_record(tree, site, record_dir, "FAILURE", str(exc), extra)
+            raise
+        result = run_tree(
+            tree,
+            site=site,
+            drivers=fleet.clients,
+            health_check=fleet.health,
+            extra_report=extra,
+            **run_kwargs,
+        )
     if sim is not None:
         add_ground_truth(result, sim.scene)
     return result
+
+
+def _early_record(
+    tree: LoadedTree, site: Site, record_dir: Path, outcome: str, reason: str, extra: dict[str, Any]
+) -> RunResult:
+    """The record of a run that ended before its first tick."""
+    report = build_report(
+        outcome=outcome,
+        failure_reason=reason,
+        tree=str(tree.path),
+        ticks=0,
+        sections={},
+        extra={"site": site.name, **extra},
+    )
+    write_report(record_dir / "report.json", report)
+    return RunResult(outcome, reason, 0, record_dir, report)
 
 
 def add_ground_truth(result: RunResult, scene_path: Path) -> None:

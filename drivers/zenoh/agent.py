@@ -4,14 +4,21 @@ State is published at a rate, commands arrive as goals (id, feedback, result, ca
 liveliness token announces the robot, and each goal runs in its own worker thread so a slow
 command never blocks the session. Malformed or unknown requests get an error reply that
 names the problem; the agent keeps serving.
+
+One owner: commands are obeyed only from the run that claimed the robot (see
+:mod:`drivers.zenoh.wire`); when that run's liveliness token disappears the agent cancels
+every goal, stops the robot and drops the claim (dead-man stop, within the transport lease).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
+import uuid
 from collections import OrderedDict
+from collections.abc import Mapping
 from typing import Any
 
 import zenoh
@@ -20,6 +27,9 @@ from drivers.interfaces import CommandHandle
 from drivers.messages import CommandResult, CommandState
 from drivers.zenoh.wire import (
     COMMANDS,
+    CancelRequest,
+    ClaimReply,
+    ClaimRequest,
     ErrorReply,
     GoalAccepted,
     GoalFeedback,
@@ -39,6 +49,28 @@ from drivers.zenoh.wire import (
 log = logging.getLogger(__name__)
 POLL_PERIOD_S = 0.02  # how often a worker polls its local handle
 KEPT_RESULTS = 64  # finished goals whose results late readers can still query
+
+
+class AlreadyServed(RuntimeError):
+    """Another agent already serves this robot on the router; the message names the robot."""
+
+
+def check_unserved(session: zenoh.Session, prefix: str, robot: str, timeout_s: float = 1.0) -> None:
+    """Refuse to serve a robot whose liveliness token is already declared by someone else.
+
+    Raises:
+        AlreadyServed: naming the robot and the key.
+    """
+    key = Keys(prefix, robot).alive
+    if any(r.ok is not None for r in session.liveliness().get(key, timeout=timeout_s)):
+        raise AlreadyServed(
+            f"robot '{robot}' is already served by another agent ({key} is live): "
+            "stop that agent first, or use another prefix"
+        )
+
+
+def _error(query: zenoh.Query, text: str) -> None:
+    query.reply_err(dump(ErrorReply(error=text)), encoding=json_encoding("ErrorReply"))
 
 
 class _Serialised:
@@ -75,6 +107,8 @@ class RobotAgent:
         role: 'monitor' or 'manipulator'.
         driver: the local driver (implements the role's protocol).
         state_rate_hz: state publication rate, Hz.
+        faults: fault injection for the fault suite only: command -> seconds to delay its
+            acceptance reply (``math.inf``: never reply, the query is dropped).
     """
 
     def __init__(
@@ -86,8 +120,13 @@ class RobotAgent:
         role: str,
         driver: Any,
         state_rate_hz: float = 10.0,
+        faults: Mapping[str, float] | None = None,
     ) -> None:
         self.session, self.name, self.role = session, name, role
+        self.agent_id = uuid.uuid4().hex[:12]
+        self.faults = dict(faults or {})
+        self.owner: str | None = None
+        self._live_owners: set[str] = set()
         self.driver = _Serialised(driver, threading.RLock())
         self.keys = Keys(prefix, name)
         self.state_period_s = 1.0 / state_rate_hz
@@ -106,6 +145,8 @@ class RobotAgent:
             s.declare_queryable(self.keys.cmd_any, self._on_command),
             s.declare_queryable(self.keys.goal_any, self._on_goal_query),
             s.declare_queryable(self.keys.info, self._on_info),
+            s.declare_queryable(self.keys.claim, self._on_claim),
+            s.liveliness().declare_subscriber(self.keys.owner_any, self._on_owner, history=True),
         ]
         self._state_pub = s.declare_publisher(self.keys.state, encoding=json_encoding("RobotState"))
         self._token = s.liveliness().declare_token(self.keys.alive)
@@ -115,18 +156,83 @@ class RobotAgent:
         log.info("agent %s (%s) serving %s", self.name, self.role, self.keys.root)
 
     def close(self) -> None:
-        """Cancel running goals, stop the robot, undeclare everything."""
-        self._stop.set()
+        """Cancel running goals, stop the robot (and say so), publish the results, undeclare."""
         with self._lock:
-            for h in self._goals.values():
-                h.cancel()
+            handles = list(self._goals.values())
+        for h in handles:
+            h.cancel()
         try:
             self.driver.stop()
+            log.info("%s: robot stopped (agent shutting down)", self.name)
         finally:
+            self._stop.set()
             for t in self._threads:
                 t.join(timeout=2.0)
             for e in [*self._entities, self._state_pub, self._token]:
                 e.undeclare()
+
+    # -- ownership ------------------------------------------------------------------------
+    def _on_owner(self, sample: zenoh.Sample) -> None:
+        (run_id,) = last_chunks(sample.key_expr, 1)
+        if sample.kind == zenoh.SampleKind.PUT:
+            with self._lock:
+                self._live_owners.add(run_id)
+            return
+        with self._lock:
+            self._live_owners.discard(run_id)
+            dead = self.owner == run_id
+            if dead:
+                self.owner = None
+                handles = list(self._goals.values())
+        if dead:
+            # The owner died or froze past the lease: nobody is in control, so stop now.
+            for h in handles:
+                h.cancel()
+            self.driver.stop()
+            log.warning(
+                "%s: owner run %s gone: %d goal(s) cancelled, robot stopped, claim dropped",
+                self.name,
+                run_id,
+                len(handles),
+            )
+
+    def _on_claim(self, query: zenoh.Query) -> None:
+        with query:
+            try:
+                request = parse(ClaimRequest, query.payload.to_bytes() if query.payload else b"", "claim")
+            except WireError as exc:
+                _error(query, str(exc))
+                return
+            with self._lock:
+                owner, live = self.owner, request.run_id in self._live_owners
+                if owner not in (None, request.run_id):
+                    refusal = f"robot '{self.name}' is owned by run {owner}"
+                elif not live:
+                    refusal = (
+                        f"run {request.run_id} has no live owner token {self.keys.owner(request.run_id)}"
+                    )
+                else:
+                    refusal, self.owner = "", request.run_id
+            if refusal:
+                log.warning("%s: claim by run %s refused: %s", self.name, request.run_id, refusal)
+                _error(query, refusal)
+                return
+            if owner is None:
+                log.info("%s: claimed by run %s", self.name, request.run_id)
+            reply = ClaimReply(robot=self.name, owner=request.run_id, agent_id=self.agent_id)
+            query.reply(self.keys.claim, dump(reply), encoding=json_encoding("ClaimReply"))
+
+    def _obeys(self, run_id: str, what: str) -> str:
+        """'' when ``run_id`` owns the robot, else why the request is refused."""
+        with self._lock:
+            owner = self.owner
+        if owner is None:
+            return f"robot '{self.name}' is not claimed: claim it ({self.keys.claim}) before '{what}'"
+        if run_id != owner:
+            return (
+                f"robot '{self.name}' is owned by run {owner}; refused '{what}' from run {run_id or '(none)'}"
+            )
+        return ""
 
     # -- queryables ---------------------------------------------------------------------------
     def _on_info(self, query: zenoh.Query) -> None:
@@ -136,8 +242,19 @@ class RobotAgent:
             query.reply(self.keys.info, dump(info), encoding=json_encoding("RobotInfo"))
 
     def _on_command(self, query: zenoh.Query) -> None:
+        (command,) = last_chunks(query.key_expr, 1)
+        delay_s = self.faults.get(command)
+        if delay_s is None:
+            self._serve_command(query, command)
+        elif math.isinf(delay_s):
+            with query:
+                log.warning("%s: fault injected: request on cmd/%s dropped", self.name, command)
+        else:
+            log.warning("%s: fault injected: reply on cmd/%s delayed %g s", self.name, command, delay_s)
+            threading.Timer(delay_s, self._serve_command, args=(query, command)).start()
+
+    def _serve_command(self, query: zenoh.Query, command: str) -> None:
         with query:
-            (command,) = last_chunks(query.key_expr, 1)
             try:
                 request = parse(
                     GoalRequest, query.payload.to_bytes() if query.payload else b"", f"cmd/{command}"
@@ -147,6 +264,9 @@ class RobotAgent:
                         f"unknown command '{command}' for {self.role} '{self.name}' (commands: {', '.join(self.commands)})"
                     )
                 args = parse_args(command, request.args)
+                refusal = "" if command == "stop" else self._obeys(request.run_id, command)
+                if refusal:
+                    raise WireError(refusal)
                 with self._lock:
                     if request.goal_id in self._goals or request.goal_id in self._results:
                         raise WireError(f"goal_id '{request.goal_id}' already used")
@@ -172,6 +292,17 @@ class RobotAgent:
         with query:
             goal_id, part = last_chunks(query.key_expr, 2)
             if part == "cancel":
+                try:
+                    run_id = parse(
+                        CancelRequest, query.payload.to_bytes() if query.payload else b"{}", "cancel"
+                    ).run_id
+                except WireError as exc:
+                    _error(query, str(exc))
+                    return
+                refusal = self._obeys(run_id, "cancel")
+                if refusal:
+                    _error(query, refusal)
+                    return
                 with self._lock:
                     handle = self._goals.get(goal_id)
                 if handle is None and goal_id not in self._results:
@@ -221,6 +352,7 @@ class RobotAgent:
             target=self._work, args=(goal_id, handle), name=f"{self.name}-{command}-{goal_id}", daemon=True
         )
         t.start()
+        self._threads = [w for w in self._threads if w.is_alive()] + [t]
 
     def _start_local(self, command: str, args: Any) -> CommandHandle:
         d = self.driver

@@ -5,6 +5,11 @@ and results arrive on Zenoh's threads and are read by ``state()`` from the tick 
 request has a deadline: acceptance within ``request_timeout_s``, a result within the
 command's timeout (then the goal is cancelled). A robot whose liveliness token disappears
 fails its pending goals with a reason naming it.
+
+``connect`` claims the robot for the client's run (owner token, then a claim query that
+every agent serving the robot answers): a robot owned by another run, or served by two
+agents, fails the connection before anything moves. Stops and cancels are flushed (their
+replies awaited, bounded) before the client closes, so they are not lost with the session.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from __future__ import annotations
 import threading
 import time
 import uuid
+from collections import deque
 from typing import Any
 
 import zenoh
@@ -26,6 +32,9 @@ from drivers.messages import (
 )
 from drivers.zenoh.wire import (
     COMMANDS,
+    CancelRequest,
+    ClaimReply,
+    ClaimRequest,
     ErrorReply,
     GoalFeedback,
     GoalRequest,
@@ -54,6 +63,10 @@ DEFAULT_COMMAND_TIMEOUTS_S = {
 
 class RobotUnavailable(ConnectionError):
     """The robot's agent could not be reached; the message names it and where it was sought."""
+
+
+class ClaimRefused(RobotUnavailable):
+    """The robot is owned by another run, or served by more than one agent; names the robot."""
 
 
 class ZenohGoalHandle:
@@ -143,6 +156,7 @@ class ZenohRobotClient:
         name: robot name.
         request_timeout_s: deadline for a robot to accept a command, seconds.
         command_timeouts_s: per-command result deadlines, seconds.
+        run_id: the run this client commands for (default: a new id).
     """
 
     def __init__(
@@ -153,8 +167,12 @@ class ZenohRobotClient:
         name: str,
         request_timeout_s: float = 2.0,
         command_timeouts_s: dict[str, float] | None = None,
+        run_id: str | None = None,
     ) -> None:
         self.session, self._name = session, name
+        self.run_id = run_id or _new_id()
+        self._owner_token: Any = None
+        self._flush: deque[Any] = deque(maxlen=64)  # stop/cancel replies awaited at close
         self.keys = Keys(prefix, name)
         self.request_timeout_s = request_timeout_s
         self.command_timeouts_s = {**DEFAULT_COMMAND_TIMEOUTS_S, **(command_timeouts_s or {})}
@@ -197,11 +215,64 @@ class ZenohRobotClient:
                 self.info = parse(RobotInfo, reply.ok.payload.to_bytes(), "info")
         if self.info is None:
             raise RobotUnavailable(f"robot '{self.name}' did not answer {self.keys.info}")
+        self.claim(max(0.5, deadline - time.monotonic()))
         self.lost_reason = ""
 
+    def claim(self, timeout_s: float) -> ClaimReply:
+        """Own the robot for this run: declare the owner token, then ask every agent serving it.
+
+        Raises:
+            ClaimRefused: another run owns it, or two agents answered for it.
+            RobotUnavailable: no agent answered within ``timeout_s``.
+        """
+        if self._owner_token is None:
+            self._owner_token = self.session.liveliness().declare_token(self.keys.owner(self.run_id))
+        deadline = time.monotonic() + timeout_s
+        request = dump(ClaimRequest(run_id=self.run_id))
+        while True:
+            oks: list[ClaimReply] = []
+            errors: list[str] = []
+            for reply in self.session.get(
+                self.keys.claim,
+                payload=request,
+                target=zenoh.QueryTarget.ALL,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=min(self.request_timeout_s, max(0.1, deadline - time.monotonic())),
+            ):
+                if reply.ok is not None:
+                    oks.append(parse(ClaimReply, reply.ok.payload.to_bytes(), "claim"))
+                else:
+                    errors.append(_error_text(reply.err.payload.to_bytes()))
+            agents = {r.agent_id for r in oks}
+            if len(agents) + len(errors) > 1:
+                raise ClaimRefused(
+                    f"robot '{self.name}' is served by {len(agents) + len(errors)} agents on {self.keys.root}: "
+                    "stop all but one (two processes would drive one robot)"
+                )
+            if oks:
+                return oks[0]
+            # The agent may not have seen our owner token yet (it travels beside the query).
+            if errors and "no live owner token" not in errors[0]:
+                raise ClaimRefused(f"robot '{self.name}' refused the claim of run {self.run_id}: {errors[0]}")
+            if time.monotonic() > deadline:
+                why = errors[0] if errors else "no reply"
+                raise RobotUnavailable(
+                    f"robot '{self.name}' did not grant the claim ({self.keys.claim}): {why}"
+                )
+            time.sleep(0.02)
+
     def close(self) -> None:
+        """Wait (bounded) for outstanding stops and cancels, drop the claim, undeclare."""
+        deadline = time.monotonic() + self.request_timeout_s
+        while self._flush and time.monotonic() < deadline:
+            replies = self._flush.popleft()
+            for _ in replies:  # ends when the query is finished (replied or timed out)
+                pass
         for e in self._entities:
             e.undeclare()
+        if self._owner_token is not None:
+            self._owner_token.undeclare()
+            self._owner_token = None
 
     # -- RobotDriver ---------------------------------------------------------------------
     def robot_pose(self) -> Pose:
@@ -214,12 +285,13 @@ class ZenohRobotClient:
         return self._send("move_base", {"target": target.model_dump(mode="json")})
 
     def stop(self) -> None:
-        """Ask the robot to stop everything; fire and forget (bounded by the request timeout)."""
-        self.session.get(
-            self.keys.cmd("stop"),
-            lambda reply: None,
-            payload=dump(GoalRequest(goal_id=_new_id())),
-            timeout=self.request_timeout_s,
+        """Ask the robot to stop everything; returns at once, the reply is awaited at close."""
+        self._flush.append(
+            self.session.get(
+                self.keys.cmd("stop"),
+                payload=dump(GoalRequest(goal_id=_new_id(), run_id=self.run_id)),
+                timeout=self.request_timeout_s,
+            )
         )
         with self._lock:
             pending = list(self._goals.values())
@@ -241,17 +313,14 @@ class ZenohRobotClient:
             if reply.ok is not None:
                 handle._accepted()
             else:
-                try:
-                    error = parse(ErrorReply, reply.err.payload.to_bytes(), "error").error
-                except WireError:
-                    error = reply.err.payload.to_bytes().decode(errors="replace")
+                error = _error_text(reply.err.payload.to_bytes())
                 handle._finish(
                     CommandResult(
                         state=CommandState.FAILED, reason=f"robot '{self.name}' refused '{command}': {error}"
                     )
                 )
 
-        request = GoalRequest(goal_id=goal_id, args=args)
+        request = GoalRequest(goal_id=goal_id, args=args, run_id=self.run_id)
         self.session.get(
             self.keys.cmd(command),
             on_reply,
@@ -262,8 +331,12 @@ class ZenohRobotClient:
         return handle
 
     def _send_cancel(self, goal_id: str) -> None:
-        self.session.get(
-            self.keys.goal(goal_id, "cancel"), lambda reply: None, timeout=self.request_timeout_s
+        self._flush.append(
+            self.session.get(
+                self.keys.goal(goal_id, "cancel"),
+                payload=dump(CancelRequest(run_id=self.run_id)),
+                timeout=self.request_timeout_s,
+            )
         )
 
     def _on_goal_sample(self, sample: zenoh.Sample) -> None:
@@ -336,3 +409,10 @@ class ZenohManipulatorClient(ZenohRobotClient):
 
 def _new_id() -> str:
     return uuid.uuid4().hex[:16]
+
+
+def _error_text(payload: bytes) -> str:
+    try:
+        return parse(ErrorReply, payload, "error").error
+    except WireError:
+        return payload.decode(errors="replace")

@@ -1,18 +1,20 @@
 """Zenoh session settings (site file ``zenoh:`` section) and the configs built from them.
 
-Default topology: the orchestrator's session is a router listening on loopback; robot agents
-are clients that connect to it, so discovery works with multicast scouting off. Optional
-user/password authentication, access control (only the orchestrator may query ``cmd/**``)
-and TLS.
+Topology: a standing router per site (``spotter router --site SITE``) listens on
+``zenoh.router``; agents, orchestrators and viewers are all clients of it, so discovery works
+with multicast scouting off and robots stay visible while no task runs. Optional
+user/password authentication, access control by role (see :func:`_acl`) and TLS.
 """
 
 from __future__ import annotations
 
 import json
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import zenoh
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 
 class _Strict(BaseModel):
@@ -31,13 +33,21 @@ class AuthSettings(_Strict):
 
     Attributes:
         dictionary_file: the router's 'user:password' lines.
-        orchestrator: the orchestrator's own user (subject of the access-control rules).
-        robots: robot name -> its agent's credentials.
+        orchestrator: the orchestrator's user: the only role that may command robots.
+        robots: robot name -> its agent's credentials; each may write only its own key space.
+        viewers: viewer name -> credentials of a read-only client.
+        world: the simulated world server's credentials (simulation only).
     """
 
     dictionary_file: Path
     orchestrator: Credentials
     robots: dict[str, Credentials] = Field(default_factory=dict)
+    viewers: dict[str, Credentials] = Field(
+        default_factory=dict, description="Read-only users: state, liveliness and info, no commands."
+    )
+    world: Credentials | None = Field(
+        None, description="The simulated world's user (`spotter sim`, `spotter run --sim`)."
+    )
 
 
 class TlsSettings(_Strict):
@@ -53,7 +63,8 @@ class ZenohSettings(_Strict):
 
     prefix: str = Field("spotter", pattern=r"^[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)*$")
     router: str = Field(
-        "tcp/127.0.0.1:7447", description="Locator the orchestrator listens on and agents connect to."
+        "tcp/127.0.0.1:7447",
+        description="Locator of the site's router: `spotter router` listens on it, every other process connects.",
     )
     lease_s: float = Field(
         1.0, gt=0, description="Transport lease: a frozen peer is dropped after this, seconds."
@@ -63,8 +74,23 @@ class ZenohSettings(_Strict):
     )
     state_rate_hz: float = Field(10.0, gt=0, description="Agents' state publication rate, Hz.")
     auth: AuthSettings | None = None
-    access_control: bool = Field(False, description="Only the orchestrator may send commands (needs auth).")
+    access_control: bool = Field(
+        False,
+        description="Enforce the roles: robots write only their own keys, only the orchestrator commands.",
+    )
     tls: TlsSettings | None = None
+
+    @model_validator(mode="after")
+    def _access_control_needs_auth(self) -> ZenohSettings:
+        # Without users the router cannot tell the roles apart: silently ignoring the rules
+        # would let an anonymous client send commands.
+        if self.access_control and self.auth is None:
+            raise ValueError("access_control: true needs an auth section (users to tell the roles apart)")
+        return self
+
+    def with_endpoint(self, *, router: str, prefix: str) -> ZenohSettings:
+        """These settings on another router locator and key prefix (a run of its own)."""
+        return self.model_copy(update={"router": router, "prefix": prefix})
 
     def resolve_paths(self, base: Path) -> ZenohSettings:
         """Make every file path absolute relative to ``base`` (the site file's folder)."""
@@ -92,7 +118,7 @@ def _base(mode: str, settings: ZenohSettings) -> zenoh.Config:
 
 
 def router_config(settings: ZenohSettings) -> zenoh.Config:
-    """Config of the orchestrator's router session."""
+    """Config of the site's router session (`spotter router`)."""
     conf = _base("router", settings)
     conf.insert_json5("listen/endpoints", json.dumps([_locator(settings)]))
     if settings.auth is not None:
@@ -117,11 +143,12 @@ def router_config(settings: ZenohSettings) -> zenoh.Config:
 def client_config(
     settings: ZenohSettings, credentials: Credentials | None = None, *, connect_timeout_s: float | None = None
 ) -> zenoh.Config:
-    """Config of a client session (an agent, or a tool) connecting to the router.
+    """Config of a client session (an agent, an orchestrator, a viewer) of the router.
 
-    The client keeps retrying the router rather than exiting, so agents may start first.
     ``zenoh.open`` waits for the router up to ``connect_timeout_s`` (None: as long as it
-    takes), then returns and goes on retrying in the background.
+    takes, inside Rust, where Python's signal handlers cannot run) and raises when it is
+    not reached; once connected, the session reconnects by itself if the router restarts.
+    Use :func:`open_client` to wait without blocking signals.
     """
     conf = _base("client", settings)
     conf.insert_json5("connect/endpoints", json.dumps([_locator(settings)]))
@@ -141,52 +168,160 @@ def client_config(
     return conf
 
 
+def open_client(
+    settings: ZenohSettings,
+    credentials: Credentials | None = None,
+    *,
+    timeout_s: float | None = None,
+    interrupted: Callable[[], bool] = lambda: False,
+    on_wait: Callable[[], None] | None = None,
+    slice_s: float = 0.5,
+) -> zenoh.Session | None:
+    """Open a client session, retrying in short slices so the caller's signals are handled.
+
+    Args:
+        timeout_s: give up after this long, seconds (None: keep trying).
+        interrupted: polled between attempts; True gives up.
+        on_wait: called once when the first attempt fails (e.g. to print "waiting for ...").
+
+    Returns:
+        The open session, or None when it timed out or was interrupted.
+
+    Raises:
+        zenoh.ZError: any failure other than an unreachable router.
+    """
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    waited = False
+    while True:
+        started = time.monotonic()
+        left = slice_s if deadline is None else max(0.05, min(slice_s, deadline - started))
+        try:
+            return zenoh.open(client_config(settings, credentials, connect_timeout_s=left))
+        except zenoh.ZError as exc:
+            if "Unable to connect" not in str(exc):
+                raise
+        if interrupted() or (deadline is not None and time.monotonic() >= deadline):
+            return None
+        if on_wait is not None and not waited:
+            on_wait()
+        waited = True
+        time.sleep(max(0.0, left - (time.monotonic() - started)))  # a refused connect returns at once
+
+
 def _locator(settings: ZenohSettings) -> str:
     if settings.tls is not None and settings.router.startswith("tcp/"):
         return "tls/" + settings.router[len("tcp/") :]
     return settings.router
 
 
-def _acl(settings: ZenohSettings) -> dict:
-    """Default deny; robots may publish under their own key space and serve their queryables.
+def _rule(rule_id: str, flow: str, messages: list[str], key_exprs: list[str]) -> dict:
+    return {
+        "id": rule_id,
+        "messages": messages,
+        "flows": [flow],
+        "permission": "allow",
+        "key_exprs": key_exprs,
+    }
 
-    The orchestrator is the router itself, so its own queries are not subject to these
-    rules; what they stop is any *client* (a robot, or an authenticated tool) querying
-    another robot's ``cmd/**`` or ``goal/*/cancel``.
+
+_DECLARE_ALL = ["declare_subscriber", "declare_queryable", "declare_liveliness_subscriber"]
+_RECEIVE = ["put", "delete", "reply", "liveliness_token"]
+
+
+def _acl(settings: ZenohSettings) -> dict:
+    """Access control by role; default deny. Flows are seen from the router.
+
+    - orchestrator: may query anything under the prefix (commands, cancel, claim, info),
+      subscribe to it, and hold owner tokens ``<prefix>/<robot>/owner/<run>``; it may not
+      put, so it cannot forge a robot's state or results.
+    - robot ``r``: may put, reply, declare queryables and liveliness tokens only under
+      ``<prefix>/r/**`` (plus, for the simulation, its true pose and queries to the world);
+      it receives queries only on its own keys, so no robot can command another.
+    - viewer: subscribes to state, liveliness and results, queries ``info``; nothing else.
+    - world (simulation): serves ``<prefix>/sim/world/**``.
     """
     assert settings.auth is not None
     p = settings.prefix
-    robot_users = [c.user for c in settings.auth.robots.values()]
-    rules = [
-        {
-            "id": "robots_publish",
-            "messages": [
-                "put",
-                "delete",
-                "liveliness_token",
-                "declare_queryable",
-                "reply",
-                "declare_subscriber",
-                "declare_liveliness_subscriber",
-                "liveliness_query",
+    auth = settings.auth
+    world = f"{p}/sim/world"
+    rules: list[dict] = []
+    subjects: list[dict] = []
+    policies: list[dict] = []
+
+    def role(name: str, users: list[str], grants: list[dict]) -> None:
+        if not users:
+            return
+        for n, g in enumerate(grants):
+            g["id"] = f"{name}-{n}"
+        rules.extend(grants)
+        subjects.append({"id": name, "usernames": users})
+        policies.append({"rules": [g["id"] for g in grants], "subjects": [name]})
+
+    role(
+        "orchestrator",
+        [auth.orchestrator.user],
+        [
+            _rule(
+                "", "ingress", ["query", "declare_subscriber", "declare_liveliness_subscriber"], [f"{p}/**"]
+            ),
+            _rule("", "ingress", ["liveliness_query"], [f"{p}/**"]),
+            _rule("", "ingress", ["liveliness_token"], [f"{p}/*/owner/*"]),
+            _rule("", "egress", [*_RECEIVE, *_DECLARE_ALL], [f"{p}/**"]),
+        ],
+    )
+    for robot, creds in auth.robots.items():
+        own = f"{p}/{robot}/**"
+        role(
+            f"robot-{robot}",
+            [creds.user],
+            [
+                _rule(
+                    "",
+                    "ingress",
+                    ["put", "delete", "reply", "liveliness_token", *_DECLARE_ALL, "liveliness_query"],
+                    [own],
+                ),
+                _rule("", "egress", ["query", *_RECEIVE, *_DECLARE_ALL], [own]),
+                # The simulation's world: report the true pose, ask for snapshots and grips.
+                _rule("", "ingress", ["put"], [f"{world}/robot/{robot}/**"]),
+                _rule("", "ingress", ["query"], [f"{world}/*"]),
+                _rule("", "egress", ["reply", "declare_queryable"], [f"{world}/**"]),
             ],
-            "flows": ["ingress", "egress"],
-            "permission": "allow",
-            "key_exprs": [f"{p}/**"],
-        },
-        {
-            # Queries that reach a robot (egress from the router) come from the orchestrator.
-            "id": "queries_to_robots",
-            "messages": ["query"],
-            "flows": ["egress"],
-            "permission": "allow",
-            "key_exprs": [f"{p}/**"],
-        },
-    ]
+        )
+    role(
+        "viewers",
+        [c.user for c in auth.viewers.values()],
+        [
+            _rule(
+                "",
+                "ingress",
+                ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+                [f"{p}/**"],
+            ),
+            _rule("", "ingress", ["query"], [f"{p}/*/info"]),
+            _rule("", "egress", [*_RECEIVE, *_DECLARE_ALL], [f"{p}/**"]),
+        ],
+    )
+    if auth.world is not None:
+        role(
+            "world",
+            [auth.world.user],
+            [
+                _rule(
+                    "",
+                    "ingress",
+                    ["reply", "liveliness_token", "declare_queryable", "declare_subscriber"],
+                    [f"{world}/**"],
+                ),
+                _rule(
+                    "", "egress", ["query", "put", "declare_subscriber", "declare_queryable"], [f"{world}/**"]
+                ),
+            ],
+        )
     return {
         "enabled": True,
         "default_permission": "deny",
         "rules": rules,
-        "subjects": [{"id": "robots", "usernames": robot_users}],
-        "policies": [{"rules": ["robots_publish", "queries_to_robots"], "subjects": ["robots"]}],
+        "subjects": subjects,
+        "policies": policies,
     }

@@ -3,6 +3,8 @@
 Keys, under a configurable prefix (default ``spotter``)::
 
     <prefix>/<robot>/alive                   liveliness token of the robot's agent
+    <prefix>/<robot>/owner/<run_id>          liveliness token of the run that owns the robot
+    <prefix>/<robot>/claim                   queryable: ClaimRequest -> ClaimReply | error naming the owner
     <prefix>/<robot>/state                   RobotState, put at the agent's state rate
     <prefix>/<robot>/info                    queryable: RobotInfo (role, calibration)
     <prefix>/<robot>/cmd/<command>           queryable: GoalRequest -> GoalAccepted | error
@@ -10,6 +12,12 @@ Keys, under a configurable prefix (default ``spotter``)::
     <prefix>/<robot>/goal/<id>/feedback      GoalFeedback, put while the goal runs
     <prefix>/<robot>/goal/<id>/result        GoalResult, put once; also a queryable for late readers
     <prefix>/<robot>/goal/<id>/cancel        queryable: cancel the goal -> GoalAccepted
+
+Ownership: a run declares its owner token, then claims the robot; the agent obeys commands
+only from the run that holds the claim (``run_id`` in every GoalRequest and cancel), refuses
+others naming the owner, and when the owner's token disappears (its process died or froze
+past the lease) it cancels every goal, stops the robot and drops the claim (dead-man stop).
+``cmd/stop`` is obeyed from anyone allowed to command: a stop is always safe.
 
 Payloads are JSON of the pydantic models here and in ``drivers.messages`` (encoding
 ``application/json;spotter.<Model>``), except results carrying shape samples, which are a
@@ -38,7 +46,7 @@ from drivers.messages import (
     Vector3,
 )
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 JSON = "application/json"
 BINARY = "application/octet-stream"
 SAMPLES_SCHEMA = "spotter.GoalResult+samples"
@@ -87,11 +95,35 @@ COMMANDS: dict[str, tuple[type[BaseModel], Any, tuple[str, ...]]] = {
 }
 
 
-class GoalRequest(_Wire):
-    """Body of a query on ``cmd/<command>``."""
+_ID = r"^[A-Za-z0-9_-]+$"
 
-    goal_id: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")
+
+class GoalRequest(_Wire):
+    """Body of a query on ``cmd/<command>``; ``run_id`` names the run that sends it."""
+
+    goal_id: str = Field(min_length=1, max_length=64, pattern=_ID)
     args: dict[str, Any] = Field(default_factory=dict)
+    run_id: str = Field("", max_length=64)
+
+
+class CancelRequest(_Wire):
+    """Body of a query on ``goal/<id>/cancel``."""
+
+    run_id: str = Field("", max_length=64)
+
+
+class ClaimRequest(_Wire):
+    """Body of a query on ``claim``: the run that wants the robot (its owner token must be live)."""
+
+    run_id: str = Field(min_length=1, max_length=64, pattern=_ID)
+
+
+class ClaimReply(_Wire):
+    """A granted claim; ``agent_id`` tells two agents serving one robot apart."""
+
+    robot: str
+    owner: str
+    agent_id: str
 
 
 class GoalAccepted(_Wire):
@@ -132,11 +164,16 @@ class Keys:
         self.alive = f"{self.root}/alive"
         self.state = f"{self.root}/state"
         self.info = f"{self.root}/info"
+        self.claim = f"{self.root}/claim"
+        self.owner_any = f"{self.root}/owner/*"
         self.cmd_any = f"{self.root}/cmd/*"
         self.goal_any = f"{self.root}/goal/*/*"
 
     def cmd(self, command: str) -> str:
         return f"{self.root}/cmd/{command}"
+
+    def owner(self, run_id: str) -> str:
+        return f"{self.root}/owner/{run_id}"
 
     def goal(self, goal_id: str, part: str) -> str:
         return f"{self.root}/goal/{goal_id}/{part}"

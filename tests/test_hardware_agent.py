@@ -12,7 +12,7 @@ from drivers.messages import CommandState, GraspCommand, Pose, Vector3
 from drivers.zenoh.client import ZenohManipulatorClient
 from drivers.zenoh.config import ZenohSettings, router_config
 from sim_stubs.sim.firmware import ArmFirmware, BaseFirmware
-from tests.zenoh_processes import Proc, free_port, write_site
+from tests.zenoh_processes import Proc, free_port, prefix_of, write_site
 
 
 @pytest.fixture
@@ -55,12 +55,13 @@ def test_hardware_agent_drives_the_base_and_arm_through_the_serial_ports(tmp_pat
     arm_fw, base_fw = firmware
     port = free_port()
     site = _site(tmp_path, port, arm_fw.port_name, base_fw.port_name)
-    with zenoh.open(router_config(ZenohSettings(router=f"tcp/127.0.0.1:{port}"))) as session:
+    prefix = prefix_of(site)
+    with zenoh.open(router_config(ZenohSettings(router=f"tcp/127.0.0.1:{port}", prefix=prefix))) as session:
         agent = Proc(["agent", "manipulator", "--site", str(site)], tmp_path / "agent.log")
         try:
             agent.wait_for("serving manipulator (hardware", timeout_s=20)
             client = ZenohManipulatorClient(
-                session, prefix="spotter", name="manipulator", request_timeout_s=2.0
+                session, prefix=prefix, name="manipulator", request_timeout_s=2.0
             )
             client.connect(10.0)
             moved = client.move_base(Pose(frame_id="map", x_m=0.2, y_m=0.1, yaw_rad=0.3))

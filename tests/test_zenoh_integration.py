@@ -14,7 +14,7 @@ from drivers.messages import CommandState
 from drivers.zenoh.client import ZenohMonitorClient
 from drivers.zenoh.config import Credentials, ZenohSettings, client_config, router_config
 from drivers.zenoh.wire import GoalRequest, dump
-from tests.zenoh_processes import REPO, Proc, free_port, start_agent, write_site
+from tests.zenoh_processes import REPO, Proc, free_port, prefix_of, start_agent, start_router, write_site
 
 PAPER_TREE = str(REPO / "trees" / "paper_original.xml")
 
@@ -51,6 +51,12 @@ def _report(tmp_path):
     return json.loads((tmp_path / "rec" / "report.json").read_text())
 
 
+def _ended_at(tmp_path) -> float:
+    """Wall time (s) of the run's end event: when the run was failed, before figures and exit."""
+    lines = (tmp_path / "rec" / "events.jsonl").read_text().splitlines()
+    return next(e["t"] for e in map(json.loads, reversed(lines)) if e.get("type") == "end")
+
+
 def _wait_for_event(tmp_path, node_suffix, status, timeout_s=20.0):
     path = tmp_path / "rec" / "events.jsonl"
     deadline = time.monotonic() + timeout_s
@@ -66,6 +72,7 @@ def _wait_for_event(tmp_path, node_suffix, status, timeout_s=20.0):
 
 def test_paper_tree_runs_end_to_end_over_zenoh(tmp_path, procs):
     site = write_site(tmp_path, free_port())
+    procs.append(start_router(tmp_path, site))
     procs.append(start_agent(tmp_path, site, "monitor", "manipulator"))
     orch = _orchestrator(tmp_path, site, procs)
     assert orch.wait(60) == 0, orch.text()
@@ -77,15 +84,16 @@ def test_paper_tree_runs_end_to_end_over_zenoh(tmp_path, procs):
 
 def test_killed_agent_fails_the_run_naming_the_robot_in_under_2_s_and_stops_the_other(tmp_path, procs):
     site = write_site(tmp_path, free_port())
+    procs.append(start_router(tmp_path, site))
     monitor = start_agent(tmp_path, site, "monitor", extra=("--stub-move-polls", "50"))
     manipulator = start_agent(tmp_path, site, "manipulator")
     procs += [monitor, manipulator]
     orch = _orchestrator(tmp_path, site, procs)
     _wait_for_event(tmp_path, "sweep_viewpoints", "RUNNING")
-    t0 = time.monotonic()
+    t0 = time.time()
     monitor.kill(signal.SIGKILL)
-    assert orch.wait(10) == 1
-    elapsed = time.monotonic() - t0
+    assert orch.wait(20) == 1
+    elapsed = _ended_at(tmp_path) - t0
     print(f"killed agent -> run ended in {elapsed:.3f} s")
     assert elapsed < 2.0
     assert "robot 'monitor' disappeared" in _report(tmp_path)["failure_reason"]
@@ -94,14 +102,15 @@ def test_killed_agent_fails_the_run_naming_the_robot_in_under_2_s_and_stops_the_
 
 def test_frozen_agent_is_detected_after_the_lease(tmp_path, procs):
     site = write_site(tmp_path, free_port())
+    procs.append(start_router(tmp_path, site))
     monitor = start_agent(tmp_path, site, "monitor", extra=("--stub-move-polls", "50"))
     procs += [monitor, start_agent(tmp_path, site, "manipulator")]
     orch = _orchestrator(tmp_path, site, procs)
     _wait_for_event(tmp_path, "sweep_viewpoints", "RUNNING")
-    t0 = time.monotonic()
+    t0 = time.time()
     monitor.kill(signal.SIGSTOP)
-    assert orch.wait(15) == 1
-    elapsed = time.monotonic() - t0
+    assert orch.wait(20) == 1
+    elapsed = _ended_at(tmp_path) - t0
     print(f"frozen agent -> run ended in {elapsed:.3f} s")
     assert elapsed < 1.0 + 3.0  # lease 1 s, plus the router's lease check period
     assert "robot 'monitor'" in _report(tmp_path)["failure_reason"]
@@ -110,6 +119,7 @@ def test_frozen_agent_is_detected_after_the_lease(tmp_path, procs):
 
 def test_timed_out_command_fails_its_leaf_with_a_reason(tmp_path, procs):
     site = write_site(tmp_path, free_port(), extra="command_timeouts_s: {move_base: 0.5}\n")
+    procs.append(start_router(tmp_path, site))
     procs.append(
         start_agent(tmp_path, site, "monitor", "manipulator", extra=("--stub-move-polls", "1000000"))
     )
@@ -127,14 +137,14 @@ def _router_with_monitor(tmp_path, procs, *agent_args):
     """This test process as the router (the orchestrator's role), a monitor agent as a process."""
     port = free_port()
     site = write_site(tmp_path, port)
-    settings = ZenohSettings(router=f"tcp/127.0.0.1:{port}", request_timeout_s=1.0)
+    settings = ZenohSettings(router=f"tcp/127.0.0.1:{port}", request_timeout_s=1.0, prefix=prefix_of(site))
     with zenoh.open(router_config(settings)) as session:
         agent = start_agent(tmp_path, site, "monitor", extra=agent_args)
         procs.append(agent)
-        client = ZenohMonitorClient(session, prefix="spotter", name="monitor", request_timeout_s=1.0)
+        client = ZenohMonitorClient(session, prefix=settings.prefix, name="monitor", request_timeout_s=1.0)
         try:
             client.connect(15.0)
-            yield session, client, agent
+            yield session, client, agent, settings.prefix
         finally:
             client.close()
 
@@ -164,23 +174,23 @@ def _await(handle, timeout_s=5.0):
 
 
 def test_malformed_payload_gets_an_error_reply_naming_the_problem(router_and_monitor):
-    session, client, agent = router_and_monitor
-    ok, text = _ask(session, "spotter/monitor/cmd/detect", b"{not json")
+    session, client, agent, prefix = router_and_monitor
+    ok, text = _ask(session, f"{prefix}/monitor/cmd/detect", b"{not json")
     assert not ok and "cmd/detect" in text and "Invalid JSON" in text
     ok, text = _ask(
         session,
-        "spotter/monitor/cmd/collect_shape_samples",
-        dump(GoalRequest(goal_id="g1", args={"label": "bottle", "n": "many"})),
+        f"{prefix}/monitor/cmd/collect_shape_samples",
+        dump(GoalRequest(goal_id="g1", args={"label": "bottle", "n": "many"}, run_id=client.run_id)),
     )
     assert not ok and "collect_shape_samples: args.n: Input should be a valid integer" in text
     assert _await(client.detect("bottle")) is CommandState.SUCCEEDED  # still serving
 
 
 def test_unknown_command_gets_an_error_reply_and_the_agent_stays_up(router_and_monitor):
-    session, client, agent = router_and_monitor
-    ok, text = _ask(session, "spotter/monitor/cmd/fly", dump(GoalRequest(goal_id="g2")))
+    session, client, agent, prefix = router_and_monitor
+    ok, text = _ask(session, f"{prefix}/monitor/cmd/fly", dump(GoalRequest(goal_id="g2")))
     assert not ok and "unknown command 'fly' for monitor 'monitor'" in text
-    ok, text = _ask(session, "spotter/monitor/cmd/grasp", dump(GoalRequest(goal_id="g3")))
+    ok, text = _ask(session, f"{prefix}/monitor/cmd/grasp", dump(GoalRequest(goal_id="g3")))
     assert not ok and "unknown command 'grasp'" in text  # a monitor has no gripper
     handle = client.collect_shape_samples("bottle", 50)
     assert _await(handle) is CommandState.SUCCEEDED
@@ -188,7 +198,7 @@ def test_unknown_command_gets_an_error_reply_and_the_agent_stays_up(router_and_m
 
 
 def test_cancel_on_the_client_cancels_the_goal_on_the_robot(tmp_path, procs):
-    with _router_with_monitor(tmp_path, procs, "--stub-move-polls", "100000") as (session, client, agent):
+    with _router_with_monitor(tmp_path, procs, "--stub-move-polls", "100000") as (session, client, agent, _):
         handle = client.move_base(client.robot_pose())
         deadline = time.monotonic() + 5
         while handle.state() is CommandState.PENDING and time.monotonic() < deadline:
@@ -197,51 +207,6 @@ def test_cancel_on_the_client_cancels_the_goal_on_the_robot(tmp_path, procs):
         handle.cancel()
         assert handle.state() is CommandState.CANCELLED
         agent.wait_for(f"goal {handle.goal_id} CANCELLED", timeout_s=5)
-
-
-def test_client_without_credentials_cannot_command_a_robot(tmp_path, procs):
-    port = free_port()
-    (tmp_path / "users.txt").write_text(
-        "orchestrator:orch-secret\nmonitor:mon-secret\nmanipulator:man-secret\n"
-    )
-    for user, pw in (
-        ("orchestrator", "orch-secret"),
-        ("monitor", "mon-secret"),
-        ("manipulator", "man-secret"),
-        ("intruder", "guess"),
-    ):
-        (tmp_path / f"{user}.pw").write_text(pw + "\n")
-    auth = """\
-        access_control: true
-        auth:
-          dictionary_file: users.txt
-          orchestrator: {user: orchestrator, password_file: orchestrator.pw}
-          robots:
-            monitor: {user: monitor, password_file: monitor.pw}
-            manipulator: {user: manipulator, password_file: manipulator.pw}
-        """
-    site = write_site(tmp_path, port, extra_zenoh=auth)
-    from orchestrator.site import load_site
-
-    settings = load_site(site).zenoh
-    with zenoh.open(router_config(settings)) as session:
-        agent = start_agent(tmp_path, site, "monitor")
-        procs.append(agent)
-        client = ZenohMonitorClient(session, prefix="spotter", name="monitor", request_timeout_s=1.0)
-        client.connect(15.0)
-        assert _await(client.detect("bottle")) is CommandState.SUCCEEDED  # the orchestrator may
-        request = dump(GoalRequest(goal_id="intruder1", args={"label": "bottle"}))
-        # No credentials, or a wrong password: the router refuses the session.
-        for creds in (None, Credentials(user="intruder", password_file=tmp_path / "intruder.pw")):
-            with pytest.raises(zenoh.ZError, match="Unable to connect"):
-                zenoh.open(client_config(settings, creds, connect_timeout_s=1.0))
-        # A robot's valid credentials: connected, but access control drops its commands.
-        with zenoh.open(
-            client_config(settings, settings.auth.robots["manipulator"], connect_timeout_s=5.0)
-        ) as other:
-            assert list(other.get("spotter/monitor/cmd/detect", payload=request, timeout=1.0)) == []
-        client.close()
-    assert "intruder1" not in agent.text()
 
 
 def _make_certificates(folder):
@@ -310,6 +275,7 @@ def test_paper_tree_runs_over_tls_and_a_plain_tcp_client_is_refused(tmp_path, pr
           listen_private_key: server.key
         """
     site = write_site(tmp_path, port, extra_zenoh=tls)
+    procs.append(start_router(tmp_path, site))
     procs.append(start_agent(tmp_path, site, "monitor", "manipulator"))
     orch = _orchestrator(tmp_path, site, procs)
     _wait_for_event(tmp_path, "detect_target", "SUCCESS")

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import uuid
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -20,17 +21,36 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def write_site(tmp_path: Path, port: int, extra_zenoh: str = "", extra: str = "") -> Path:
-    """The sim lab's robots and spots with a router on ``port``."""
+def new_prefix() -> str:
+    """A key prefix of the test's own, so tests never hear each other even on one router."""
+    return f"t{uuid.uuid4().hex[:10]}"
+
+
+def write_site(
+    tmp_path: Path,
+    port: int,
+    extra_zenoh: str = "",
+    extra: str = "",
+    *,
+    prefix: str | None = None,
+    lease_s: float = 1.0,
+) -> Path:
+    """The sim lab's robots and spots with a router on ``port`` and a prefix of the test's own."""
     base = (REPO / "sites" / "sim_lab.yaml").read_text().split("zenoh:")[0]
     zen = textwrap.indent(textwrap.dedent(extra_zenoh), "  ")
-    text = (
-        base
-        + f"zenoh:\n  prefix: spotter\n  router: tcp/127.0.0.1:{port}\n  lease_s: 1.0\n  request_timeout_s: 1.0\n{zen}\n{extra}"
+    text = base + (
+        f"zenoh:\n  prefix: {prefix or new_prefix()}\n  router: tcp/127.0.0.1:{port}\n"
+        f"  lease_s: {lease_s}\n  request_timeout_s: 1.0\n{zen}\n{extra}"
     )
     path = tmp_path / "site.yaml"
     path.write_text(text)
     return path
+
+
+def prefix_of(site: Path) -> str:
+    from orchestrator.site import load_site
+
+    return load_site(site).zenoh.prefix
 
 
 class Proc:
@@ -79,4 +99,15 @@ def start_agent(tmp_path: Path, site: Path, *robots: str, extra: tuple[str, ...]
     proc = Proc(
         ["agent", *robots, "--site", str(site), "--stub", *extra], tmp_path / f"agent-{'-'.join(robots)}.log"
     )
+    return proc
+
+
+def start_router(tmp_path: Path, site: Path, name: str = "router") -> Proc:
+    """`spotter router --site SITE`, returned once it listens."""
+    proc = Proc(["router", "--site", str(site)], tmp_path / f"{name}.log")
+    try:
+        proc.wait_for("spotter router: serving", timeout_s=20)
+    except BaseException:
+        proc.close()
+        raise
     return proc

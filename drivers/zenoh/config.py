@@ -281,7 +281,10 @@ def _acl(settings: ZenohSettings) -> dict:
                     ["put", "delete", "reply", "liveliness_token", *_DECLARE_ALL, "liveliness_query"],
                     [own],
                 ),
-                _rule("", "egress", ["query", *_RECEIVE, *_DECLARE_ALL], [own]),
+                _rule("", "egress", ["query", *_RECEIVE], [own]),
+                # Others' subscriptions may be wildcards (``<prefix>/*/state``): a robot must
+                # hear of them to send its state, and a declaration carries no data.
+                _rule("", "egress", _DECLARE_ALL, [f"{p}/**"]),
                 # The simulation's world: report the true pose, ask for snapshots and grips.
                 _rule("", "ingress", ["put"], [f"{world}/robot/{robot}/**"]),
                 _rule("", "ingress", ["query"], [f"{world}/*"]),

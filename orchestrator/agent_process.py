@@ -236,7 +236,9 @@ def _stub_drivers(site: Site, args: argparse.Namespace) -> dict[str, object]:
         _stub_scenario(
             getattr(args, "stub_scenario", "paper_lab"),
             seed=args.seed,
-            delays=StubDelays(move=args.stub_move_polls, grasp=args.stub_grasp_polls),
+            delays=StubDelays(
+                move=args.stub_move_polls, grasp=args.stub_grasp_polls, place=args.stub_grasp_polls
+            ),
         )
     )
     local = {"monitor": world.monitor, "manipulator": world.manipulator}

@@ -144,7 +144,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     _sim_options(a)
     a.add_argument("--stub-move-polls", type=int, default=2, help="polls (at 50 Hz) a stub motion takes")
-    a.add_argument("--stub-grasp-polls", type=int, default=2, help="polls (at 50 Hz) a stub grasp takes")
+    a.add_argument(
+        "--stub-grasp-polls", type=int, default=2, help="polls (at 50 Hz) a stub grasp or place takes"
+    )
     a.add_argument(
         "--stub-scenario",
         choices=("paper_lab", "both_spots_occupied", "target_absent"),

@@ -312,8 +312,18 @@ class ZenohRobotClient:
         def on_reply(reply: zenoh.Reply) -> None:
             if reply.ok is not None:
                 handle._accepted()
+                return
+            raw = reply.err.payload.to_bytes()
+            if raw == b"Timeout":  # Zenoh's own error when no reply came in time, not the robot's
+                handle._finish(
+                    CommandResult(
+                        state=CommandState.FAILED,
+                        reason=f"robot '{self.name}' did not accept '{command}' in time "
+                        f"(no reply within {self.request_timeout_s:g} s)",
+                    )
+                )
             else:
-                error = _error_text(reply.err.payload.to_bytes())
+                error = _error_text(raw)
                 handle._finish(
                     CommandResult(
                         state=CommandState.FAILED, reason=f"robot '{self.name}' refused '{command}': {error}"

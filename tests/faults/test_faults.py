@@ -1,0 +1,256 @@
+"""Fault suite: stub agents, a router and the orchestrator as processes over real Zenoh, one
+fault injected per case (a process killed or frozen at a stage, replies dropped or late, a
+world where the task cannot succeed). Each case states what is expected and checks it.
+
+CI runs a bounded sample (cases marked ``sample``); ``make faults`` runs them all
+(SPOTTER_FAULTS=full). Motions are made long with ``--stub-move-polls`` / ``--stub-grasp-polls``
+(polls at 50 Hz) so a stage lasts long enough to be hit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from drivers.zenoh.config import ZenohSettings, client_config
+from drivers.zenoh.wire import RobotState
+from orchestrator.site import load_site
+from tests.zenoh_processes import REPO, Proc, free_port, start_agent, start_router, write_site
+
+TREE = str(REPO / "trees" / "paper_original.xml")
+LEASE_S = 1.0
+FULL = os.environ.get("SPOTTER_FAULTS") == "full"
+
+
+def case(*, sample: bool = False):
+    """Mark a case: always run when ``sample``, else only in the full suite."""
+    return pytest.mark.skipif(not (sample or FULL), reason="full fault suite only (make faults)")
+
+
+@dataclass
+class Lab:
+    tmp: Path
+    site: Path
+    settings: ZenohSettings
+    procs: list[Proc] = field(default_factory=list)
+    agents: dict[str, Proc] = field(default_factory=dict)
+    orch: Proc | None = None
+
+    def start(
+        self, monitor_args=(), manipulator_args=(), orchestrator_args=(), shared_world_args=None
+    ) -> None:
+        """Agents as processes (one per robot; or, with ``shared_world_args``, one process serving
+        both robots in one stub world, so the monitor sees what the manipulator placed)."""
+        if shared_world_args is not None:
+            both = start_agent(self.tmp, self.site, "monitor", "manipulator", extra=tuple(shared_world_args))
+            self.agents = {"monitor": both, "manipulator": both}
+            self.procs.append(both)
+        else:
+            self.agents["monitor"] = start_agent(self.tmp, self.site, "monitor", extra=tuple(monitor_args))
+            self.agents["manipulator"] = start_agent(
+                self.tmp, self.site, "manipulator", extra=tuple(manipulator_args)
+            )
+            self.procs += self.agents.values()
+        self.orch = Proc(
+            [
+                "run",
+                TREE,
+                "--site",
+                str(self.site),
+                "--record",
+                str(self.tmp / "rec"),
+                "--rate",
+                "50",
+                "--quiet",
+                *orchestrator_args,
+            ],
+            self.tmp / "orchestrator.log",
+        )
+        self.procs.append(self.orch)
+
+    def report(self) -> dict:
+        return json.loads((self.tmp / "rec" / "report.json").read_text())
+
+    def events(self) -> list[dict]:
+        path = self.tmp / "rec" / "events.jsonl"
+        return [json.loads(x) for x in path.read_text().splitlines()] if path.exists() else []
+
+    def wait_stage(self, node: str, timeout_s: float = 90.0) -> None:
+        """Until the leaf ``node`` is RUNNING."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if any(
+                e.get("type") == "status" and e["node"].endswith(node) and e["status"] == "RUNNING"
+                for e in self.events()
+            ):
+                return
+            time.sleep(0.02)
+        raise AssertionError(f"{node} never RUNNING; orchestrator:\n{self.orch.text()}")
+
+    def ended_at(self) -> float:
+        return next(e["t"] for e in reversed(self.events()) if e.get("type") == "end")
+
+
+@pytest.fixture(scope="module")
+def router_port(tmp_path_factory):
+    """One router process for the module; each case has a key prefix of its own on it."""
+    tmp = tmp_path_factory.mktemp("router")
+    port = free_port()
+    router = start_router(tmp, write_site(tmp, port, lease_s=LEASE_S))
+    yield port
+    router.close()
+
+
+@pytest.fixture
+def lab(tmp_path, router_port):
+    site = write_site(tmp_path, router_port, lease_s=LEASE_S)
+    lab = Lab(tmp_path, site, load_site(site).zenoh)
+    yield lab
+    for p in lab.procs:
+        p.close()
+
+
+LONG_SWEEP = ("--stub-move-polls", "100")  # 2 s per monitor move
+LONG_GRASP = ("--stub-grasp-polls", "150")  # 3 s per grasp or place
+
+
+# -- agents killed or frozen at a stage ------------------------------------------------------
+STAGES = [
+    pytest.param("monitor", "sweep_viewpoints", "kill", marks=case(sample=True), id="kill-monitor-sweep"),
+    pytest.param("manipulator", "grasp_short_edge", "kill", marks=case(), id="kill-manipulator-grasp"),
+    pytest.param("manipulator", "place_object", "kill", marks=case(), id="kill-manipulator-place"),
+    pytest.param("monitor", "sweep_viewpoints", "freeze", marks=case(sample=True), id="freeze-monitor-sweep"),
+    pytest.param("manipulator", "grasp_short_edge", "freeze", marks=case(), id="freeze-manipulator-grasp"),
+    pytest.param("manipulator", "place_object", "freeze", marks=case(), id="freeze-manipulator-place"),
+]
+
+
+@pytest.mark.parametrize("robot, stage, fault", STAGES)
+def test_an_agent_lost_at_a_stage_fails_the_run_naming_it_and_stops_the_other(lab, robot, stage, fault):
+    """Expected: FAILURE naming the robot, within 2 s of a kill or one lease + 3 s of a freeze;
+    the other robot is sent a stop."""
+    lab.start(monitor_args=LONG_SWEEP, manipulator_args=LONG_GRASP)
+    lab.wait_stage(stage)
+    t0 = time.time()
+    lab.agents[robot].kill(signal.SIGKILL if fault == "kill" else signal.SIGSTOP)
+    try:
+        assert lab.orch.wait(30) == 1, lab.orch.text()
+        elapsed = lab.ended_at() - t0
+        bound = 2.0 if fault == "kill" else LEASE_S + 3.0
+        print(f"{fault} {robot} at {stage}: run failed {elapsed:.2f} s later (bound {bound:g} s)")
+        assert elapsed < bound
+        assert f"robot '{robot}'" in lab.report()["failure_reason"]
+        other = "manipulator" if robot == "monitor" else "monitor"
+        lab.agents[other].wait_for("stop accepted", timeout_s=5)
+    finally:
+        lab.agents[robot].kill(signal.SIGCONT)
+
+
+# -- the orchestrator killed or terminated mid-grasp ------------------------------------------
+def _watch_manipulator(settings: ZenohSettings, seen: list[tuple[float, RobotState]]):
+    """A plain client in this process recording the manipulator's state stream."""
+    session = zenoh.open(client_config(settings, connect_timeout_s=5.0))
+
+    def on_state(sample):
+        seen.append((time.time(), RobotState.model_validate_json(sample.payload.to_bytes())))
+
+    sub = session.declare_subscriber(f"{settings.prefix}/manipulator/state", on_state)
+    return session, sub
+
+
+@case(sample=True)
+def test_sigkill_of_the_orchestrator_mid_grasp_stops_the_robot_within_one_lease(lab):
+    """Expected: the agent cancels the grasp, stops the robot and drops the claim within one
+    lease of the kill (dead-man stop); the robot's state then shows no active goal."""
+    lab.start(monitor_args=("--stub-move-polls", "2"), manipulator_args=("--stub-grasp-polls", "1000"))
+    seen: list[tuple[float, RobotState]] = []
+    session, sub = _watch_manipulator(lab.settings, seen)
+    try:
+        lab.wait_stage("grasp_short_edge")
+        deadline = time.monotonic() + 5
+        while not (seen and seen[-1][1].active_goals) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert seen[-1][1].active_goals, "the grasp is running on the robot"
+        t0 = time.time()
+        lab.orch.kill(signal.SIGKILL)
+        lab.agents["manipulator"].wait_for("gone: 1 goal(s) cancelled, robot stopped, claim dropped", 5)
+        time.sleep(LEASE_S)
+        idle = [t for t, s in seen if t > t0 and not s.active_goals]
+        assert idle, "no idle state after the kill"
+        print(f"orchestrator SIGKILL: robot idle {idle[0] - t0:.3f} s later (lease {LEASE_S:g} s)")
+        assert idle[0] - t0 < LEASE_S
+        assert not any(s.active_goals for t, s in seen if t > t0 + LEASE_S)
+        assert "CANCELLED" in lab.agents["manipulator"].text()
+    finally:
+        sub.undeclare()
+        session.close()
+
+
+@case(sample=True)
+def test_sigterm_of_the_orchestrator_mid_grasp_stops_the_robot_and_writes_the_record(lab):
+    """Expected: exit 130, report.json INTERRUPTED by SIGTERM, the grasp cancelled and the stop
+    accepted by both agents before the orchestrator exits."""
+    lab.start(monitor_args=("--stub-move-polls", "2"), manipulator_args=("--stub-grasp-polls", "1000"))
+    lab.wait_stage("grasp_short_edge")
+    lab.orch.kill(signal.SIGTERM)
+    assert lab.orch.wait(20) == 130, lab.orch.text()
+    report = lab.report()
+    assert report["outcome"] == "INTERRUPTED" and "SIGTERM" in report["failure_reason"]
+    man = lab.agents["manipulator"].text()
+    assert "stop accepted" in man and "CANCELLED" in man
+    lab.agents["monitor"].wait_for("stop accepted", timeout_s=5)
+
+
+# -- replies dropped or late ------------------------------------------------------------------
+@case()
+def test_a_dropped_reply_fails_the_leaf_after_the_request_timeout(lab):
+    """Expected: FAILURE, grasp 'did not accept in time (no reply)'."""
+    lab.start(manipulator_args=("--fault-drop", "grasp"))
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    assert "did not accept 'grasp' in time (no reply)" in lab.report()["failure_reason"]
+
+
+@case()
+def test_a_reply_later_than_the_request_timeout_fails_the_leaf(lab):
+    """Expected: FAILURE, detect 'did not accept in time' (reply 1.5 s late, timeout 1 s)."""
+    lab.start(monitor_args=("--fault-delay", "detect=1.5"))
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    assert "did not accept 'detect' in time" in lab.report()["failure_reason"]
+
+
+@case()
+def test_a_reply_late_but_within_the_request_timeout_is_accepted(lab):
+    """Expected: SUCCESS although every move is accepted 0.3 s late (timeout 1 s)."""
+    lab.start(shared_world_args=("--fault-delay", "move_base=0.3"))
+    assert lab.orch.wait(90) == 0, lab.orch.text()
+    assert lab.report()["verified"] is True
+
+
+# -- worlds where the task cannot succeed -----------------------------------------------------
+@case()
+def test_both_spots_occupied_fails_with_a_reason_and_places_nothing(lab):
+    """Expected: FAILURE at choose_free_spot, no place command sent."""
+    scenario = ("--stub-scenario", "both_spots_occupied")
+    lab.start(monitor_args=scenario, manipulator_args=scenario)
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    reason = lab.report()["failure_reason"]
+    assert "choose_free_spot" in reason
+    assert "place accepted" not in lab.agents["manipulator"].text()
+
+
+@case(sample=True)
+def test_an_absent_target_fails_detection_and_moves_nothing(lab):
+    """Expected: FAILURE at detect_target, no move sent to either robot."""
+    scenario = ("--stub-scenario", "target_absent")
+    lab.start(monitor_args=scenario, manipulator_args=scenario)
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    assert "detect_target" in lab.report()["failure_reason"]
+    for agent in lab.agents.values():
+        assert "move_base accepted" not in agent.text()

@@ -216,14 +216,14 @@ def _sim(args: argparse.Namespace) -> int:
             router=own_router,
         )
         with procs:
+            procs.wait_ready(60.0)
             router = "a router of its own" if own_router else "the running router"
             print(
-                f"spotter sim: world and agents ({', '.join(site.robots)}) started on {router} at {site.zenoh.router} "
-                f"(prefix {site.zenoh.prefix}); run trees with `spotter run TREE --site {args.site}`. "
-                f"Logs in {args.logs}/. Ctrl-C stops.",
+                f"spotter sim: world and agents ({', '.join(site.robots)}) serving on {router} "
+                f"at {site.zenoh.router} (prefix {site.zenoh.prefix}); run trees with "
+                f"`spotter run TREE --site {args.site}`. Logs in {args.logs}/. Ctrl-C stops.",
                 flush=True,
             )
-            procs.wait_ready(30.0)
             while all(p.poll() is None for _, p, _ in procs.procs):
                 time.sleep(0.2)
     except KeyboardInterrupt:

@@ -103,7 +103,9 @@ def test_a_robot_cannot_forge_another_robots_state_or_results(lab):
     with session_as(settings, settings.auth.orchestrator) as orch:
         seen_state, seen_result = [], []
         subs = [
-            orch.declare_subscriber(f"{p}/manipulator/state", lambda s: seen_state.append(s.payload.to_bytes())),
+            orch.declare_subscriber(
+                f"{p}/manipulator/state", lambda s: seen_state.append(s.payload.to_bytes())
+            ),
             orch.declare_subscriber(
                 f"{p}/manipulator/goal/*/result", lambda s: seen_result.append(s.payload.to_bytes())
             ),
@@ -152,7 +154,10 @@ def test_the_viewer_reads_state_and_info_but_writes_nothing(lab):
 
 def test_a_client_without_valid_credentials_is_refused(lab):
     settings, _ = lab
-    for creds in (None, Credentials(user="intruder", password_file=settings.auth.dictionary_file.parent / "intruder.pw")):
+    for creds in (
+        None,
+        Credentials(user="intruder", password_file=settings.auth.dictionary_file.parent / "intruder.pw"),
+    ):
         with pytest.raises(zenoh.ZError, match="Unable to connect"):
             zenoh.open(client_config(settings, creds, connect_timeout_s=1.0))
 
@@ -170,3 +175,32 @@ def test_access_control_without_auth_is_refused_with_exit_2_naming_the_key(tmp_p
         assert proc.returncode == 2, proc.stderr
         assert "zenoh" in proc.stderr and "access_control: true needs an auth section" in proc.stderr
         assert "Traceback" not in proc.stderr
+
+
+def test_run_sim_works_on_a_site_with_auth_and_access_control(tmp_path):
+    """The per-run router enforces the site's roles; the world and each agent use their own users."""
+    site = auth_site(tmp_path, free_port())
+    record = tmp_path / "rec"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator.cli",
+            "run",
+            str(REPO / "trees" / "cooperative_pick_place.xml"),
+            "--sim",
+            "--site",
+            str(site),
+            "--quiet",
+            "--record",
+            str(record),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    report = json.loads((record / "report.json").read_text())
+    assert report["verified"] is True
+    assert "access control on" in (record / "sim-router.log").read_text()

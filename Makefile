@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: test demo bench clean
+.PHONY: test demo faults bench clean
 
 $(STAMP): pyproject.toml
 	@# The RealSense wheel needs Debian's libusb-1.0-0 to import.
@@ -23,6 +23,10 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The whole fault suite (CI runs a bounded sample of it with `make test`).
+faults: $(STAMP)
+	SPOTTER_FAULTS=full $(PY) -m pytest -q tests/faults
 
 demo: $(STAMP)
 	$(VENV)/bin/spotter run trees/cooperative_pick_place.xml --sim

@@ -234,6 +234,20 @@ def _sim(args: argparse.Namespace) -> int:
     return 1
 
 
+def _new_record_dir(name: str) -> Path:
+    """``runs/<name>``, or ``runs/<name>-2``... : two runs started in the same second (two
+    `make demo` at once) each get a record of their own; mkdir is the atomic claim."""
+    Path("runs").mkdir(exist_ok=True)
+    for n in range(1, 1000):
+        path = Path("runs") / (name if n == 1 else f"{name}-{n}")
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+    raise UserError("runs", "", f"no free record directory for {name}")
+
+
 def _validate(args: argparse.Namespace) -> int:
     site = load_site(args.site)
     load_run_tree(args.tree, site)
@@ -253,7 +267,7 @@ def _run(args: argparse.Namespace) -> int:
             "--site", "", "give a site file of robots, or --sim / --stub for the simulated or scripted world"
         )
     site = load_site(args.site or SIM_LAB)
-    record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    record = args.record or _new_record_dir(time.strftime("%Y%m%d-%H%M%S"))
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
     tree = load_run_tree(args.tree, site)
     _interrupt_on_signals()
@@ -312,7 +326,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         raise UserError(
             str(args.site or SIM_LAB), "robots", "no robot with role 'monitor' to evaluate views with"
         )
-    record = args.record or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
+    record = args.record or _new_record_dir(f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}")
     record.mkdir(parents=True, exist_ok=True)
     args.tree = write_calibration_tree(
         record / "calibrate.xml",

@@ -165,10 +165,19 @@ def _watch_manipulator(settings: ZenohSettings, seen: list[tuple[float, RobotSta
     return session, sub
 
 
-@case(sample=True)
-def test_sigkill_of_the_orchestrator_mid_grasp_stops_the_robot_within_one_lease(lab):
+@pytest.mark.parametrize(
+    "sig, bound_s",
+    [
+        pytest.param(signal.SIGKILL, LEASE_S, marks=case(sample=True), id="SIGKILL"),
+        # A frozen process keeps its TCP link: the router drops it after the lease, checked
+        # at a fraction of it, so the bound is the lease plus that check.
+        pytest.param(signal.SIGSTOP, LEASE_S + 1.0, marks=case(), id="SIGSTOP"),
+    ],
+)
+def test_an_orchestrator_killed_or_frozen_mid_grasp_loses_the_robot_which_stops(lab, sig, bound_s):
     """Expected: the agent cancels the grasp, stops the robot and drops the claim within one
-    lease of the kill (dead-man stop); the robot's state then shows no active goal."""
+    lease of a SIGKILL (dead-man stop; a freeze: lease plus the router's check); the robot's
+    state then shows no active goal."""
     lab.start(monitor_args=("--stub-move-polls", "2"), manipulator_args=("--stub-grasp-polls", "1000"))
     seen: list[tuple[float, RobotState]] = []
     session, sub = _watch_manipulator(lab.settings, seen)
@@ -179,16 +188,17 @@ def test_sigkill_of_the_orchestrator_mid_grasp_stops_the_robot_within_one_lease(
             time.sleep(0.01)
         assert seen[-1][1].active_goals, "the grasp is running on the robot"
         t0 = time.time()
-        lab.orch.kill(signal.SIGKILL)
+        lab.orch.kill(sig)
         lab.agents["manipulator"].wait_for("gone: 1 goal(s) cancelled, robot stopped, claim dropped", 5)
         time.sleep(LEASE_S)
         idle = [t for t, s in seen if t > t0 and not s.active_goals]
         assert idle, "no idle state after the kill"
-        print(f"orchestrator SIGKILL: robot idle {idle[0] - t0:.3f} s later (lease {LEASE_S:g} s)")
-        assert idle[0] - t0 < LEASE_S
-        assert not any(s.active_goals for t, s in seen if t > t0 + LEASE_S)
+        print(f"orchestrator {sig.name}: robot idle {idle[0] - t0:.3f} s later (lease {LEASE_S:g} s)")
+        assert idle[0] - t0 < bound_s
+        assert not any(s.active_goals for t, s in seen if t > t0 + bound_s)
         assert "CANCELLED" in lab.agents["manipulator"].text()
     finally:
+        lab.orch.kill(signal.SIGCONT)
         sub.undeclare()
         session.close()
 

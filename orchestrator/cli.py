@@ -347,7 +347,8 @@ def _calibrate(args: argparse.Namespace) -> int:
     views = result.report.get("viewpoints", [])
     if result.outcome != "SUCCESS" or sum("d_optimality" in v for v in views) < 2:
         print(
-            f"spotter calibrate: evaluation did not complete: {result.failure_reason or 'fewer than two views with a D'}",
+            "spotter calibrate: evaluation did not complete: "
+            f"{result.failure_reason or 'fewer than two views with a D'}",
             file=sys.stderr,
         )
         return 1
@@ -404,7 +405,8 @@ class _Printer:
                 continue
             mark = "above" if v["above_threshold"] else "below"
             print(
-                f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  D={v['d_optimality']:.4g} cm^-6  (log10 {v['log10_d']:.2f}, {mark} threshold)"
+                f"view alpha={v['alpha_deg']:6.1f} deg  n={v['n_samples']:5d}  "
+                f"D={v['d_optimality']:.4g} cm^-6  (log10 {v['log10_d']:.2f}, {mark} threshold)"
             )
         self.views_printed = len(views)
 

@@ -60,9 +60,7 @@ def test_hardware_agent_drives_the_base_and_arm_through_the_serial_ports(tmp_pat
         agent = Proc(["agent", "manipulator", "--site", str(site)], tmp_path / "agent.log")
         try:
             agent.wait_for("serving manipulator (hardware", timeout_s=20)
-            client = ZenohManipulatorClient(
-                session, prefix=prefix, name="manipulator", request_timeout_s=2.0
-            )
+            client = ZenohManipulatorClient(session, prefix=prefix, name="manipulator", request_timeout_s=2.0)
             client.connect(10.0)
             moved = client.move_base(Pose(frame_id="map", x_m=0.2, y_m=0.1, yaw_rad=0.3))
             assert _await(moved, 20.0) is CommandState.SUCCEEDED, moved.result().reason

@@ -12,7 +12,7 @@ import zenoh
 
 from drivers.messages import CommandState
 from drivers.zenoh.client import ZenohMonitorClient
-from drivers.zenoh.config import Credentials, ZenohSettings, client_config, router_config
+from drivers.zenoh.config import ZenohSettings, client_config, router_config
 from drivers.zenoh.wire import GoalRequest, dump
 from tests.zenoh_processes import REPO, Proc, free_port, prefix_of, start_agent, start_router, write_site
 

@@ -261,7 +261,8 @@ class RobotAgent:
                 )
                 if command not in self.commands:
                     raise WireError(
-                        f"unknown command '{command}' for {self.role} '{self.name}' (commands: {', '.join(self.commands)})"
+                        f"unknown command '{command}' for {self.role} '{self.name}' "
+                        f"(commands: {', '.join(self.commands)})"
                     )
                 args = parse_args(command, request.args)
                 refusal = "" if command == "stop" else self._obeys(request.run_id, command)

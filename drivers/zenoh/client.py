@@ -118,10 +118,14 @@ class ZenohGoalHandle:
                 elif self._state is CommandState.PENDING and now > self._accept_deadline:
                     self._result = CommandResult(
                         state=CommandState.FAILED,
-                        reason=f"robot '{self.client.name}' did not accept '{self.command}' in time (no reply)",
+                        reason=f"robot '{self.client.name}' did not accept '{self.command}' "
+                        "in time (no reply)",
                     )
                 elif now > self._result_deadline:
-                    expired = f"robot '{self.client.name}' did not finish '{self.command}' within {self._result_timeout_s:g} s"
+                    expired = (
+                        f"robot '{self.client.name}' did not finish '{self.command}' "
+                        f"within {self._result_timeout_s:g} s"
+                    )
                     self._result = CommandResult(state=CommandState.FAILED, reason=expired)
                 if self._result is not None:
                     self._state = self._result.state
@@ -207,7 +211,8 @@ class ZenohRobotClient:
             time.sleep(0.01)
         if not (self._alive and self._state is not None):
             raise RobotUnavailable(
-                f"robot '{self.name}' is not reachable: no agent announced {self.keys.alive} within {timeout_s:g} s"
+                f"robot '{self.name}' is not reachable: no agent announced {self.keys.alive} "
+                f"within {timeout_s:g} s"
             )
         replies = self.session.get(self.keys.info, timeout=max(0.1, deadline - time.monotonic()))
         for reply in replies:
@@ -246,8 +251,8 @@ class ZenohRobotClient:
             agents = {r.agent_id for r in oks}
             if len(agents) + len(errors) > 1:
                 raise ClaimRefused(
-                    f"robot '{self.name}' is served by {len(agents) + len(errors)} agents on {self.keys.root}: "
-                    "stop all but one (two processes would drive one robot)"
+                    f"robot '{self.name}' is served by {len(agents) + len(errors)} agents on "
+                    f"{self.keys.root}: stop all but one (two processes would drive one robot)"
                 )
             if oks:
                 return oks[0]

@@ -64,7 +64,7 @@ class ZenohSettings(_Strict):
     prefix: str = Field("spotter", pattern=r"^[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)*$")
     router: str = Field(
         "tcp/127.0.0.1:7447",
-        description="Locator of the site's router: `spotter router` listens on it, every other process connects.",
+        description="Locator of the site's router: `spotter router` listens on it, the others connect.",
     )
     lease_s: float = Field(
         1.0, gt=0, description="Transport lease: a frozen peer is dropped after this, seconds."

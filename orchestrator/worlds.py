@@ -79,6 +79,21 @@ def zenoh_report_extra(site: Site, sim: SimOptions | None, run_id: str = "") -> 
     return extra
 
 
+def robots_used(tree: LoadedTree, site: Site) -> dict[str, str]:
+    """Robot name -> role of the robots the tree's leaves name (all the site's robots when a
+    leaf takes its robot from the blackboard at run time): the robots a run claims."""
+    from behaviours.leaves.robot_leaf import RobotLeaf
+
+    used: set[str] = set()
+    for node in tree.root.iterate():
+        if isinstance(node, RobotLeaf):
+            try:
+                used.add(node.get_input("robot"))
+            except Exception:  # noqa: BLE001 - not known before the run: claim every robot
+                return site.roles()
+    return {name: role for name, role in site.roles().items() if name in used}
+
+
 def sim_site(site: Site, run_id: str, record_dir: Path) -> tuple[Site, Path]:
     """The site on a free loopback port and a key prefix of this run's own, written to the record.
 
@@ -137,7 +152,7 @@ def run_on_zenoh(
             fleet = stack.enter_context(
                 ZenohFleet(
                     z,
-                    site.roles(),
+                    robots_used(tree, site),
                     site.command_timeouts_s,
                     run_id=run_id,
                     router_timeout_s=connect_timeout_s,

@@ -109,3 +109,19 @@ def test_an_orchestrator_that_sees_two_agents_for_one_robot_fails_before_moving(
             assert (tmp / "rec" / "report.json").exists()
         finally:
             rogue.close()
+
+
+def test_a_run_claims_only_the_robots_its_tree_names(tmp_path):
+    from orchestrator.tree_loader import load_run_tree
+    from orchestrator.worlds import robots_used
+
+    tree = tmp_path / "detect_only.xml"
+    tree.write_text(
+        '<root BTCPP_format="4" main_tree_to_execute="T"><BehaviorTree ID="T">'
+        '<DetectTarget name="detect" robot="monitor" label="bottle" min_score="0.5" target="{target}"/>'
+        "</BehaviorTree></root>"
+    )
+    site = load_site(REPO / "sites" / "sim_lab.yaml")
+    assert robots_used(load_run_tree(tree, site), site) == {"monitor": "monitor"}
+    paper = load_run_tree(REPO / "trees" / "paper_original.xml", site)
+    assert robots_used(paper, site) == {"monitor": "monitor", "manipulator": "manipulator"}

@@ -125,3 +125,29 @@ def test_a_run_claims_only_the_robots_its_tree_names(tmp_path):
     assert robots_used(load_run_tree(tree, site), site) == {"monitor": "monitor"}
     paper = load_run_tree(REPO / "trees" / "paper_original.xml", site)
     assert robots_used(paper, site) == {"monitor": "monitor", "manipulator": "manipulator"}
+
+
+def test_a_run_with_no_router_exits_2_naming_the_locator_and_writes_its_record(tmp_path):
+    site = write_site(tmp_path, free_port())  # nobody listens there
+    record = tmp_path / "rec"
+    orch = Proc(
+        [
+            "run",
+            str(REPO / "trees" / "paper_original.xml"),
+            "--site",
+            str(site),
+            "--quiet",
+            "--record",
+            str(record),
+            "--connect-timeout",
+            "1",
+        ],
+        tmp_path / "orchestrator.log",
+    )
+    try:
+        assert orch.wait(30) == 2, orch.text()
+        assert "no Zenoh router at tcp/127.0.0.1:" in orch.text() and "spotter router" in orch.text()
+        assert "Traceback" not in orch.text()
+        assert "no Zenoh router" in (record / "report.json").read_text()
+    finally:
+        orch.close()

@@ -8,7 +8,6 @@ SIGHUP: the tree is halted, robots stopped, children stopped and the record writ
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from pathlib import Path
@@ -19,35 +18,12 @@ from behaviours.context import RunReport
 from orchestrator import worlds
 from orchestrator.errors import UserError
 from orchestrator.site import Site, load_site
+from orchestrator.stop_signals import raise_on_stop_signals
 from orchestrator.tree_loader import LoadedTree, load_run_tree
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SIM_LAB = REPO_ROOT / "sites" / "sim_lab.yaml"
 EXIT_USAGE = 2
-
-
-class Interrupted(KeyboardInterrupt):
-    """A stop signal, raised in the main thread like Ctrl-C; ``signal_name`` says which."""
-
-    def __init__(self, signal_name: str) -> None:
-        super().__init__(signal_name)
-        self.signal_name = signal_name
-
-
-def _interrupt_on_signals() -> None:
-    """SIGINT, SIGTERM and SIGHUP interrupt the main thread once; later ones are ignored so the
-    cleanup they started (halt, stop robots, stop children, write the record) is not cut short."""
-    state = {"raised": False}
-
-    def handler(signum: int, _frame: object) -> None:
-        if state["raised"]:
-            print("spotter: stopping, please wait", file=sys.stderr, flush=True)
-            return
-        state["raised"] = True
-        raise Interrupted(signal.Signals(signum).name)
-
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, handler)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -203,7 +179,7 @@ def _sim(args: argparse.Namespace) -> int:
     from orchestrator.sim_launch import SimProcesses, router_reachable
 
     site = load_site(args.site)
-    _interrupt_on_signals()
+    raise_on_stop_signals()
     try:
         own_router = not router_reachable(site)
         procs = SimProcesses(
@@ -270,7 +246,7 @@ def _run(args: argparse.Namespace) -> int:
     record = args.record or _new_record_dir(time.strftime("%Y%m%d-%H%M%S"))
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
     tree = load_run_tree(args.tree, site)
-    _interrupt_on_signals()
+    raise_on_stop_signals()
     run_kwargs = dict(
         record_dir=record,
         rate_hz=args.rate,

@@ -18,6 +18,7 @@ from orchestrator.errors import UserError
 from orchestrator.run_record import build_report, write_report
 from orchestrator.runner import RunResult, run_tree
 from orchestrator.site import Site
+from orchestrator.stop_signals import shield
 from orchestrator.tree_loader import LoadedTree
 
 
@@ -183,6 +184,7 @@ def run_on_zenoh(
             extra_report=extra,
             **run_kwargs,
         )
+        shield()  # the record is written; let the stops flush and the children stop in order
     if sim is not None:
         add_ground_truth(result, sim.scene)
     return result

@@ -183,6 +183,7 @@ def test_an_orchestrator_killed_or_frozen_mid_grasp_loses_the_robot_which_stops(
     session, sub = _watch_manipulator(lab.settings, seen)
     try:
         lab.wait_stage("grasp_short_edge")
+        lab.agents["manipulator"].wait_for("grasp accepted", timeout_s=30)  # mid-grasp on the robot
         deadline = time.monotonic() + 5
         while not (seen and seen[-1][1].active_goals) and time.monotonic() < deadline:
             time.sleep(0.01)
@@ -209,6 +210,7 @@ def test_sigterm_of_the_orchestrator_mid_grasp_stops_the_robot_and_writes_the_re
     accepted by both agents before the orchestrator exits."""
     lab.start(monitor_args=("--stub-move-polls", "2"), manipulator_args=("--stub-grasp-polls", "1000"))
     lab.wait_stage("grasp_short_edge")
+    lab.agents["manipulator"].wait_for("grasp accepted", timeout_s=30)  # mid-grasp on the robot
     lab.orch.kill(signal.SIGTERM)
     assert lab.orch.wait(20) == 130, lab.orch.text()
     report = lab.report()

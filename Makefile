@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: test lint demo bench clean conformance
+.PHONY: test lint demo faults bench clean conformance
 
 $(STAMP): pyproject.toml
 	@# The RealSense wheel needs Debian's libusb-1.0-0 to import.
@@ -32,6 +32,10 @@ lint: $(STAMP)
 # (behaviortreepy), seeds from BTCPP_DIFF_SEED (CI runs 100 of them).
 conformance: $(STAMP)
 	BTCPP_DIFF_TREES=$${BTCPP_DIFF_TREES:-1000} $(PY) -m pytest -q -s tests/test_btcpp_conformance.py
+
+# The whole fault suite (CI runs a bounded sample of it with `make test`).
+faults: $(STAMP)
+	SPOTTER_FAULTS=full $(PY) -m pytest -q tests/faults
 
 demo: $(STAMP)
 	$(VENV)/bin/spotter run trees/cooperative_pick_place.xml --sim

@@ -1,7 +1,8 @@
 """`spotter` command line: validate, show and run task trees.
 
 User mistakes (bad tree or site file, unknown robot...) print one line and exit 2, with no
-traceback. A run exits 0 on SUCCESS, 1 on FAILURE, 130 when interrupted.
+traceback. A run exits 0 on SUCCESS, 1 on FAILURE, 130 when interrupted (SIGINT, SIGTERM or
+SIGHUP: the tree is halted, robots stopped, children stopped and the record written).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from orchestrator import worlds
 from orchestrator.console import make_display
 from orchestrator.errors import UserError
 from orchestrator.site import Site, load_site
+from orchestrator.stop_signals import raise_on_stop_signals
 from orchestrator.tree_loader import LoadedTree, load_run_tree
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -157,7 +159,29 @@ def _parser() -> argparse.ArgumentParser:
     )
     _sim_options(a)
     a.add_argument("--stub-move-polls", type=int, default=2, help="polls (at 50 Hz) a stub motion takes")
+    a.add_argument(
+        "--stub-grasp-polls", type=int, default=2, help="polls (at 50 Hz) a stub grasp or place takes"
+    )
+    a.add_argument(
+        "--stub-scenario",
+        choices=("paper_lab", "both_spots_occupied", "target_absent"),
+        default="paper_lab",
+        help="--stub: the scripted world (fault suite variants)",
+    )
+    a.add_argument(
+        "--fault-drop", action="append", metavar="COMMAND", help="fault suite: never answer this command"
+    )
+    a.add_argument(
+        "--fault-delay",
+        action="append",
+        metavar="COMMAND=SECONDS",
+        help="fault suite: answer this command late",
+    )
     a.set_defaults(func=lambda args: _lazy("serve_agents")(args))
+
+    ro = sub.add_parser("router", help="run the site's Zenoh router (agents, orchestrators, viewers connect)")
+    ro.add_argument("--site", type=Path, default=SIM_LAB)
+    ro.set_defaults(func=lambda args: _lazy("serve_router")(args))
 
     w = sub.add_parser("sim-world", help="serve the simulated world (started by `spotter sim`)")
     w.add_argument("--site", type=Path, default=SIM_LAB)
@@ -191,32 +215,52 @@ def _lazy(name: str):
 
 
 def _sim(args: argparse.Namespace) -> int:
-    from orchestrator.sim_launch import SimProcesses
+    from orchestrator.sim_launch import SimProcesses, router_reachable
 
     site = load_site(args.site)
-    procs = SimProcesses(
-        site=args.site,
-        scene=args.scene,
-        robots=list(site.robots),
-        seed=args.seed,
-        log_dir=args.logs,
-        time_scale=args.time_scale,
-    )
-    with procs:
-        print(
-            f"spotter sim: world and agents ({', '.join(site.robots)}) started; "
-            f"they connect to {site.zenoh.router} when an orchestrator runs "
-            f"(`spotter run TREE --site {args.site}`). Logs in {args.logs}/. Ctrl-C stops.",
-            flush=True,
+    raise_on_stop_signals()
+    try:
+        own_router = not router_reachable(site)
+        procs = SimProcesses(
+            site=args.site,
+            scene=args.scene,
+            robots=list(site.robots),
+            seed=args.seed,
+            log_dir=args.logs,
+            time_scale=args.time_scale,
+            router=own_router,
         )
-        try:
+        with procs:
+            procs.wait_ready(60.0)
+            router = "a router of its own" if own_router else "the running router"
+            print(
+                f"spotter sim: world and agents ({', '.join(site.robots)}) serving on {router} "
+                f"at {site.zenoh.router} (prefix {site.zenoh.prefix}); run trees with "
+                f"`spotter run TREE --site {args.site}`. Logs in {args.logs}/. Ctrl-C stops.",
+                flush=True,
+            )
             while all(p.poll() is None for _, p, _ in procs.procs):
                 time.sleep(0.2)
-        except KeyboardInterrupt:
-            return 0
+    except KeyboardInterrupt:
+        print("spotter sim: stopped (agents, world and router)", flush=True)
+        return 0
     dead = [name for name, p, _ in procs.procs if p.poll() is not None]
     print(f"spotter sim: {', '.join(dead)} exited; see {args.logs}/", file=sys.stderr)
     return 1
+
+
+def _new_record_dir(name: str) -> Path:
+    """``runs/<name>``, or ``runs/<name>-2``... : two runs started in the same second (two
+    `make demo` at once) each get a record of their own; mkdir is the atomic claim."""
+    Path("runs").mkdir(exist_ok=True)
+    for n in range(1, 1000):
+        path = Path("runs") / (name if n == 1 else f"{name}-{n}")
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+    raise UserError("runs", "", f"no free record directory for {name}")
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -245,9 +289,10 @@ def _run(args: argparse.Namespace) -> int:
             "--site", "", "give a site file of robots, or --sim / --stub for the simulated or scripted world"
         )
     site = load_site(args.site or SIM_LAB)
-    record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    record = args.record or _new_record_dir(time.strftime("%Y%m%d-%H%M%S"))
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
     tree = load_run_tree(args.tree, site, args.main)
+    raise_on_stop_signals()
     display = make_display(quiet=args.quiet, title=f"{args.tree.name} ({_mode(args)})")
     run_kwargs = dict(
         record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=display, groot_port=args.groot
@@ -287,14 +332,12 @@ def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kw
     )
     if not args.quiet:
         where = (
-            f"the SIMULATION of {sim.scene.name} (seed {sim.seed}, {sim.time_scale:g}x real time)"
+            f"the SIMULATION of {sim.scene.name} (seed {sim.seed}, {sim.time_scale:g}x real time) "
+            "over Zenoh (a router, port and key prefix of its own)"
             if sim is not None
-            else "robots"
+            else f"robots over Zenoh (router {site.zenoh.router})"
         )
-        print(
-            f"spotter: running {args.tree} on {where} over Zenoh (router {site.zenoh.router}); "
-            f"record in {run_kwargs['record_dir']}/"
-        )
+        print(f"spotter: running {args.tree} on {where}; record in {run_kwargs['record_dir']}/")
     return worlds.run_on_zenoh(
         tree, site, args.site or SIM_LAB, sim=sim, connect_timeout_s=args.connect_timeout, **run_kwargs
     )
@@ -311,7 +354,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         raise UserError(
             str(args.site or SIM_LAB), "robots", "no robot with role 'monitor' to evaluate views with"
         )
-    record = args.record or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
+    record = args.record or _new_record_dir(f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}")
     record.mkdir(parents=True, exist_ok=True)
     args.tree = write_calibration_tree(
         record / "calibrate.xml",

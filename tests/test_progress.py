@@ -14,7 +14,7 @@ from orchestrator.runner import run_tree
 from orchestrator.site import load_site
 from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
 from tests.stub_tree import PAPER_TREE, SIM_LAB
-from tests.zenoh_processes import Proc, free_port, start_agent, write_site
+from tests.zenoh_processes import Proc, free_port, prefix_of, start_agent, write_site
 
 
 def test_progress_fraction_is_done_over_total_clipped_to_one():
@@ -44,10 +44,11 @@ def procs():
 def test_client_sees_the_agents_progress_move_while_a_goal_runs(tmp_path, procs):
     port = free_port()
     site = write_site(tmp_path, port)
-    with zenoh.open(router_config(ZenohSettings(router=f"tcp/127.0.0.1:{port}"))) as session:
+    settings = ZenohSettings(router=f"tcp/127.0.0.1:{port}", prefix=prefix_of(site))
+    with zenoh.open(router_config(settings)) as session:
         # 100 polls at the agent's 50 Hz: the stub move takes about 2 s.
         procs.append(start_agent(tmp_path, site, "monitor", extra=("--stub-move-polls", "100")))
-        client = ZenohMonitorClient(session, prefix="spotter", name="monitor", request_timeout_s=1.0)
+        client = ZenohMonitorClient(session, prefix=settings.prefix, name="monitor", request_timeout_s=1.0)
         try:
             client.connect(15.0)
             handle = client.move_base(client.robot_pose())

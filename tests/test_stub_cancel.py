@@ -9,7 +9,7 @@ import zenoh
 from drivers.messages import CommandState
 from drivers.zenoh.client import ZenohMonitorClient
 from drivers.zenoh.config import ZenohSettings, router_config
-from tests.zenoh_processes import Proc, free_port, start_agent, write_site
+from tests.zenoh_processes import Proc, free_port, prefix_of, start_agent, write_site
 
 
 @pytest.fixture
@@ -20,13 +20,12 @@ def procs():
         p.close()
 
 
-def _monitor(tmp_path, procs, session_port, *agent_args):
-    site = write_site(tmp_path, session_port)
+def _monitor(tmp_path, procs, site, *agent_args):
     procs.append(start_agent(tmp_path, site, "monitor", extra=agent_args))
 
 
-def _ask(session, key):
-    (reply,) = list(session.get(key, timeout=2.0))
+def _ask(session, key, payload=None):
+    (reply,) = list(session.get(key, payload=payload, timeout=2.0))
     return (reply.ok or reply.err).payload.to_bytes(), reply.ok is not None
 
 
@@ -39,15 +38,17 @@ def _until(pred, timeout_s=5.0):
 
 def test_a_cancelled_goal_ends_cancelled_on_the_robot_and_a_finished_one_is_not_cancelled(tmp_path, procs):
     port = free_port()
-    with zenoh.open(router_config(ZenohSettings(router=f"tcp/127.0.0.1:{port}"))) as session:
-        _monitor(tmp_path, procs, port, "--stub-move-polls", "500")  # about 10 s at 50 polls a second
-        client = ZenohMonitorClient(session, prefix="spotter", name="monitor", request_timeout_s=1.0)
+    site = write_site(tmp_path, port)
+    settings = ZenohSettings(router=f"tcp/127.0.0.1:{port}", prefix=prefix_of(site))
+    with zenoh.open(router_config(settings)) as session:
+        _monitor(tmp_path, procs, site, "--stub-move-polls", "500")  # about 10 s at 50 polls a second
+        client = ZenohMonitorClient(session, prefix=settings.prefix, name="monitor", request_timeout_s=1.0)
         try:
             client.connect(15.0)
             long = client.move_base(client.robot_pose())
             assert _until(lambda: long.state() is CommandState.RUNNING)
             long.cancel()
-            key = f"spotter/monitor/goal/{long.goal_id}/result"
+            key = f"{settings.prefix}/monitor/goal/{long.goal_id}/result"
 
             def agent_state():
                 payload, ok = _ask(session, key)
@@ -57,7 +58,11 @@ def test_a_cancelled_goal_ends_cancelled_on_the_robot_and_a_finished_one_is_not_
 
             quick = client.detect("bottle")
             assert _until(lambda: quick.state().done) and quick.state() is CommandState.SUCCEEDED
-            payload, ok = _ask(session, f"spotter/monitor/goal/{quick.goal_id}/cancel")
+            payload, ok = _ask(
+                session,
+                f"{settings.prefix}/monitor/goal/{quick.goal_id}/cancel",
+                json.dumps({"run_id": client.run_id}),
+            )
             assert not ok and f"goal '{quick.goal_id}' already ended SUCCEEDED" in payload.decode()
         finally:
             client.close()

@@ -9,24 +9,53 @@ from __future__ import annotations
 
 import enum
 import math
+from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+# Physical bounds of every number on the wire. A value outside them is a unit mistake or a
+# corrupted message, never a place a robot should go: agents refuse it before moving.
+MAX_COORD_M = 1000.0  # |x|, |y|, |z| of any point or pose: far beyond any lab
+MAX_EXTENT_M = 10.0  # an object's edge, a gripper width, a radius around a spot
+MAX_ANGLE_RAD = 2.0 * math.tau  # two turns either way: wrapped headings and their sums
+MAX_STAMP_S = 1.0e11  # POSIX seconds until the year 5138; stamps are never negative
+MAX_PIXELS = 100_000.0  # image coordinates, pixels
+MAX_SAMPLES = 100_000  # shape samples in one batch
+MAX_NAME = 128  # characters of a frame id, label or spot name
+
+Metres = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORD_M, le=MAX_COORD_M)]
+"""A finite coordinate, metres, within +-MAX_COORD_M."""
+Extent = Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=MAX_EXTENT_M)]
+"""A finite positive size, metres, at most MAX_EXTENT_M."""
+Distance = Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=MAX_EXTENT_M)]
+"""A finite non-negative distance, metres, at most MAX_EXTENT_M."""
+Radians = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_ANGLE_RAD, le=MAX_ANGLE_RAD)]
+"""A finite angle, radians, within +-MAX_ANGLE_RAD."""
+Stamp = Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=MAX_STAMP_S)]
+"""A finite time, seconds, 0..MAX_STAMP_S."""
+Pixels = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_PIXELS, le=MAX_PIXELS)]
+"""A finite image coordinate, pixels."""
+Name = Annotated[str, Field(max_length=MAX_NAME)]
+"""A frame id, label or spot name of at most MAX_NAME characters."""
+Point3 = tuple[Metres, Metres, Metres]
+
 
 class Message(BaseModel):
-    """Base of all wire messages: immutable, unknown fields rejected."""
+    """Base of all wire messages: immutable, unknown fields rejected, every float finite."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
 class Vector3(Message):
     """A point or displacement in a named frame."""
 
-    frame_id: str = Field(description="Frame the coordinates are expressed in, e.g. 'map', 'monitor/camera'.")
-    x_m: float = Field(description="x in metres.")
-    y_m: float = Field(description="y in metres.")
-    z_m: float = Field(0.0, description="z in metres.")
+    frame_id: Name = Field(
+        description="Frame the coordinates are expressed in, e.g. 'map', 'monitor/camera'."
+    )
+    x_m: Metres = Field(description="x in metres.")
+    y_m: Metres = Field(description="y in metres.")
+    z_m: Metres = Field(0.0, description="z in metres.")
 
     def as_array(self) -> np.ndarray:
         """Return the coordinates as a float array of shape (3,), metres."""
@@ -36,13 +65,13 @@ class Vector3(Message):
 class Pose(Message):
     """A rigid pose of a child frame in a parent frame (roll-pitch-yaw, XYZ fixed axes)."""
 
-    frame_id: str = Field(description="Parent frame the pose is expressed in.")
-    x_m: float = Field(0.0, description="Translation x in metres.")
-    y_m: float = Field(0.0, description="Translation y in metres.")
-    z_m: float = Field(0.0, description="Translation z in metres.")
-    roll_rad: float = Field(0.0, description="Rotation about the parent x axis, radians.")
-    pitch_rad: float = Field(0.0, description="Rotation about the parent y axis, radians.")
-    yaw_rad: float = Field(0.0, description="Rotation about the parent z axis, radians.")
+    frame_id: Name = Field(description="Parent frame the pose is expressed in.")
+    x_m: Metres = Field(0.0, description="Translation x in metres.")
+    y_m: Metres = Field(0.0, description="Translation y in metres.")
+    z_m: Metres = Field(0.0, description="Translation z in metres.")
+    roll_rad: Radians = Field(0.0, description="Rotation about the parent x axis, radians.")
+    pitch_rad: Radians = Field(0.0, description="Rotation about the parent y axis, radians.")
+    yaw_rad: Radians = Field(0.0, description="Rotation about the parent z axis, radians.")
 
     @property
     def position(self) -> Vector3:
@@ -53,10 +82,10 @@ class Pose(Message):
 class BoundingBox2D(Message):
     """An axis-aligned image box in pixels of the colour image."""
 
-    x1_px: float
-    y1_px: float
-    x2_px: float
-    y2_px: float
+    x1_px: Pixels
+    y1_px: Pixels
+    x2_px: Pixels
+    y2_px: Pixels
 
     @model_validator(mode="after")
     def _ordered(self) -> BoundingBox2D:
@@ -68,11 +97,14 @@ class BoundingBox2D(Message):
 class Detection(Message):
     """One detected object."""
 
-    label: str = Field(description="Class name, e.g. 'bottle'.")
+    label: Name = Field(description="Class name, e.g. 'bottle'.")
     score: float = Field(ge=0.0, le=1.0, description="Detector confidence, 0..1.")
     box: BoundingBox2D | None = Field(None, description="Image box, when the detector works on images.")
-    centre: Vector3 = Field(description="Object centre, metres, in the frame named by centre.frame_id.")
-    stamp_s: float = Field(0.0, description="Capture time of the frame, seconds.")
+    centre: Vector3 | None = Field(
+        description="Object centre, metres, in the frame named by centre.frame_id; None where the "
+        "frame has no depth at the object (monocular use)."
+    )
+    stamp_s: Stamp = Field(0.0, description="Capture time of the frame, seconds.")
 
 
 class CuboidEstimate(Message):
@@ -83,13 +115,15 @@ class CuboidEstimate(Message):
     frame's vertical axis.
     """
 
-    label: str
+    label: Name
     centre: Vector3 = Field(description="Cuboid centre, metres.")
-    yaw_rad: float = Field(description="Heading of the length edge about the frame's vertical axis, radians.")
-    length_m: float = Field(gt=0.0, description="Longer horizontal edge, metres.")
-    width_m: float = Field(gt=0.0, description="Shorter horizontal edge, metres.")
-    height_m: float = Field(gt=0.0, description="Vertical edge, metres.")
-    stamp_s: float = Field(0.0, description="Time of the estimate, seconds.")
+    yaw_rad: Radians = Field(
+        description="Heading of the length edge about the frame's vertical axis, radians."
+    )
+    length_m: Extent = Field(description="Longer horizontal edge, metres.")
+    width_m: Extent = Field(description="Shorter horizontal edge, metres.")
+    height_m: Extent = Field(description="Vertical edge, metres.")
+    stamp_s: Stamp = Field(0.0, description="Time of the estimate, seconds.")
 
     @model_validator(mode="after")
     def _canonical(self) -> CuboidEstimate:
@@ -110,12 +144,16 @@ class ShapeSampleBatch(Message):
     estimator produced them; ``yaws_rad`` and ``centres_m`` are per-sample.
     """
 
-    label: str
-    frame_id: str = Field(description="Frame of the centres and yaws (usually the camera frame).")
-    samples_m: list[tuple[float, float, float]] = Field(description="Per-frame (L1, L2, L3), metres.")
-    yaws_rad: list[float] = Field(description="Per-frame yaw of the L1 edge, radians.")
-    centres_m: list[tuple[float, float, float]] = Field(description="Per-frame centre (x, y, z), metres.")
-    stamps_s: list[float] = Field(description="Per-frame capture times, seconds.")
+    label: Name
+    frame_id: Name = Field(description="Frame of the centres and yaws (usually the camera frame).")
+    samples_m: list[tuple[Distance, Distance, Distance]] = Field(
+        max_length=MAX_SAMPLES, description="Per-frame (L1, L2, L3), metres."
+    )
+    yaws_rad: list[Radians] = Field(
+        max_length=MAX_SAMPLES, description="Per-frame yaw of the L1 edge, radians."
+    )
+    centres_m: list[Point3] = Field(max_length=MAX_SAMPLES, description="Per-frame centre (x, y, z), metres.")
+    stamps_s: list[Stamp] = Field(max_length=MAX_SAMPLES, description="Per-frame capture times, seconds.")
     observer_pose: Pose = Field(
         description="Pose of the observing robot's base in the global frame at capture."
     )
@@ -138,28 +176,28 @@ class ShapeSampleBatch(Message):
 class ObservedObject(Message):
     """An object seen near a placement spot, in the global frame."""
 
-    label: str
+    label: Name
     position: Vector3
 
 
 class SpotObservation(Message):
     """What the monitor saw around one placement spot."""
 
-    spot: str
+    spot: Name
     centre: Vector3 = Field(description="Spot centre, global frame, metres.")
     objects: list[ObservedObject] = Field(default_factory=list)
-    stamp_s: float = 0.0
+    stamp_s: Stamp = 0.0
 
 
 class GraspCommand(Message):
     """A grasp for the manipulator, expressed in its base frame at the time of the command."""
 
     object_centre: Vector3 = Field(description="Object centre in the manipulator base frame, metres.")
-    approach_yaw_rad: float = Field(
+    approach_yaw_rad: Radians = Field(
         description="Heading of the approach direction in the base frame, radians."
     )
-    closing_width_m: float = Field(gt=0.0, description="Object extent across the fingers, metres.")
-    object_height_m: float = Field(gt=0.0, description="Object height, metres.")
+    closing_width_m: Extent = Field(description="Object extent across the fingers, metres.")
+    object_height_m: Extent = Field(description="Object height, metres.")
 
 
 class PlaceCommand(Message):
@@ -220,4 +258,4 @@ class ObjectObservation(Message):
         description="Monitor base pose in the global frame when the samples were taken."
     )
     camera_to_base: Pose = Field(description="Static camera pose in the monitor base frame (T_cm).")
-    n_samples: int = Field(ge=1, description="Shape samples the cuboid summarises.")
+    n_samples: int = Field(ge=1, le=MAX_SAMPLES, description="Shape samples the cuboid summarises.")

@@ -26,12 +26,9 @@ def _until_signalled() -> threading.Event:
 
 
 def _scene(path: Path):
-    from sim_stubs.sim.scene import SceneError, load_scene
+    from sim_stubs.sim.scene import load_scene
 
-    try:
-        return load_scene(path)
-    except SceneError as exc:
-        raise UserError(exc.path, exc.key, exc.message) from None
+    return load_scene(path)  # raises UserError
 
 
 def serve_world(args: argparse.Namespace) -> int:

@@ -1,23 +1,11 @@
-"""User-facing errors: one line naming the file, the place in it, and what was expected."""
+"""User-facing errors: one line naming the file, the place in it, and what was expected.
+
+The type lives in :mod:`drivers.user_files` so that scene files (``sim_stubs``, which may import
+only ``drivers``) raise the same error as site and tree files.
+"""
 
 from __future__ import annotations
 
+from drivers.user_files import UserError
 
-class UserError(Exception):
-    """A mistake in a file the user wrote; printed as one line, exit code 2.
-
-    Args:
-        path: the file.
-        where: line ('line 12') or key ('robots.monitor.role'), or '' when the whole file.
-        message: what was wrong and what was expected.
-    """
-
-    exit_code = 2
-
-    def __init__(self, path: str, where: str, message: str) -> None:
-        self.path, self.where, self.message = str(path), where, message
-        super().__init__(str(self))
-
-    def __str__(self) -> str:
-        place = f"{self.path}:{self.where}" if self.where else self.path
-        return f"{place}: {self.message}"
+__all__ = ["UserError"]

@@ -1,34 +1,44 @@
 """Site files (``sites/*.yaml``): robots, roles, endpoints, calibration, placement spots.
 
-Validated with pydantic; errors name the file, the key path and its line.
+Read with :func:`drivers.user_files.load_yaml` and validated with pydantic; errors name the
+file, the key path and its line. Every number is finite and within the wire's physical bounds
+(``drivers.messages``), so nothing read here can become a command a robot refuses.
 """
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from drivers.messages import Pose, Vector3
+from drivers.messages import Distance, Extent, Metres, Name, Pose, Radians, Vector3
+from drivers.user_files import line_of, load_yaml, validation_error
 from drivers.zenoh.config import ZenohSettings
+from drivers.zenoh.wire import COMMANDS
 from orchestrator.errors import UserError
+
+# A robot name is one chunk of a Zenoh key (``<prefix>/<robot>/...``): no '/', '*', '$', '?', '#'.
+ROBOT_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+MAX_COMMAND_TIMEOUT_S = 86_400.0  # a day: any longer deadline is a unit mistake
+RobotName = Annotated[str, Field(pattern=ROBOT_NAME.pattern)]
+SpotName = Annotated[Name, Field(min_length=1)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class PoseConfig(_Strict):
     """A pose in the parent frame: metres and radians."""
 
-    x_m: float = 0.0
-    y_m: float = 0.0
-    z_m: float = 0.0
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
-    yaw_rad: float = 0.0
+    x_m: Metres = 0.0
+    y_m: Metres = 0.0
+    z_m: Metres = 0.0
+    roll_rad: Radians = 0.0
+    pitch_rad: Radians = 0.0
+    yaw_rad: Radians = 0.0
 
     def to_pose(self, frame_id: str) -> Pose:
         return Pose(frame_id=frame_id, **self.model_dump())
@@ -72,18 +82,18 @@ class HardwareConfig(_Strict):
     arm_port: str | None = Field(
         None, description="Manipulator: serial device of the arm's rosserial firmware."
     )
-    baudrate: int = Field(115200, gt=0)
+    baudrate: int = Field(115200, gt=0, le=10_000_000)
     camera_serial: str | None = Field(
         None, description="Monitor: RealSense serial number (None: the only camera)."
     )
-    camera_width_px: int = Field(848, gt=0)
-    camera_height_px: int = Field(480, gt=0)
-    camera_fps: int = Field(30, gt=0)
+    camera_width_px: int = Field(848, gt=0, le=10_000)
+    camera_height_px: int = Field(480, gt=0, le=10_000)
+    camera_fps: int = Field(30, gt=0, le=1000)
     depth_filters: list[str] = Field(
         default_factory=list, description="RealSense post-processing filters before alignment."
     )
-    support_height_m: float = Field(
-        0.25, ge=0, description="Monitor: height of the surfaces objects stand on, metres."
+    support_height_m: Distance = Field(
+        0.25, description="Monitor: height of the surfaces objects stand on, metres."
     )
 
 
@@ -97,8 +107,8 @@ class RobotConfig(_Strict):
     start_pose: PoseConfig | None = Field(
         None, description="Simulation only: initial base pose, global frame."
     )
-    gripper_max_opening_m: float | None = Field(
-        None, gt=0, description="Manipulator only: gripper opening, metres."
+    gripper_max_opening_m: Extent | None = Field(
+        None, description="Manipulator only: gripper opening, metres."
     )
     arm: ArmConfig | None = Field(
         None, description="Manipulator only: arm model and mount, for reachable base poses."
@@ -112,29 +122,37 @@ class RobotConfig(_Strict):
 class SpotConfig(_Strict):
     """A placement spot centre in the global frame, metres."""
 
-    x_m: float
-    y_m: float
-    z_m: float = 0.0
+    x_m: Metres
+    y_m: Metres
+    z_m: Metres = 0.0
 
 
 class CalibrationConfig(_Strict):
     """Thresholds found by the preliminary evaluation (``spotter calibrate``)."""
 
-    d_threshold_cm6: float = Field(1.0e6, gt=0, description="D-optimality threshold, cm^-6.")
+    d_threshold_cm6: float = Field(1.0e6, gt=0, le=1e30, description="D-optimality threshold, cm^-6.")
 
 
 class Site(_Strict):
     """A whole site file."""
 
-    name: str
-    frame_id: str = Field("map", description="Global frame all poses and spots are given in.")
-    robots: dict[str, RobotConfig]
-    placement_spots: dict[str, SpotConfig] = Field(default_factory=dict)
+    name: Name
+    frame_id: Name = Field("map", description="Global frame all poses and spots are given in.")
+    robots: dict[RobotName, RobotConfig]
+    placement_spots: dict[SpotName, SpotConfig] = Field(default_factory=dict)
     calibration: CalibrationConfig = Field(default_factory=CalibrationConfig)
     zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
-    command_timeouts_s: dict[str, float] = Field(
+    command_timeouts_s: dict[str, Annotated[float, Field(gt=0.0, le=MAX_COMMAND_TIMEOUT_S)]] = Field(
         default_factory=dict, description="Per-command result deadlines, seconds."
     )
+
+    @field_validator("command_timeouts_s")
+    @classmethod
+    def _known_commands(cls, v: dict[str, float]) -> dict[str, float]:
+        unknown = sorted(set(v) - set(COMMANDS))
+        if unknown:
+            raise ValueError(f"unknown command {unknown[0]!r} (commands: {', '.join(COMMANDS)})")
+        return v
 
     def roles(self) -> dict[str, str]:
         return {name: r.role for name, r in self.robots.items()}
@@ -153,28 +171,15 @@ def load_site(path: str | Path) -> Site:
         UserError: unreadable file, YAML syntax, or a value that fails validation; names the key and line.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UserError(str(path), "", f"cannot read site file: {exc.strerror}") from None
-    try:
-        node = yaml.compose(text)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark else ""
-        raise UserError(str(path), where, f"YAML syntax error: {getattr(exc, 'problem', exc)}") from None
+    data, node = load_yaml(path, "site file")
     if not isinstance(data, dict):
         raise UserError(str(path), "", "expected a mapping with keys name, robots, placement_spots")
     try:
         site = Site.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = [str(p) for p in err["loc"]]
-        line = _line_of(node, loc)
-        where = f"line {line}" if line else ""
-        raise UserError(str(path), where, f"{'.'.join(loc)}: {err['msg']}") from None
+        raise validation_error(path, node, exc) from None
     site = site.model_copy(update={"zenoh": site.zenoh.resolve_paths(path.parent)})
+    _check_files_exist(path, node, site.zenoh.model_dump(), ["zenoh"])
     for robot in site.robots.values():
         model = robot.perception.model_path
         if model is not None and not model.is_absolute():
@@ -184,22 +189,20 @@ def load_site(path: str | Path) -> Site:
         if robot.role == "monitor" and robot.camera_to_base is None:
             raise UserError(
                 str(path),
-                f"line {_line_of(node, ['robots', name])}",
+                f"line {line_of(node, ['robots', name])}",
                 f"robots.{name}.camera_to_base: required for a monitor",
             )
     return site
 
 
-def _line_of(node: yaml.Node | None, loc: list[str]) -> int | None:
-    """1-based line of the deepest node along ``loc`` that exists in the YAML."""
-    line = None
-    for key in loc:
-        if not isinstance(node, yaml.MappingNode):
-            break
-        for k, v in node.value:
-            if k.value == key:
-                line, node = k.start_mark.line + 1, v
-                break
-        else:
-            break
-    return line
+def _check_files_exist(path: Path, node, settings: dict, loc: list[str]) -> None:
+    """Every file the Zenoh settings name (passwords, dictionary, TLS) must be readable now,
+    rather than failing inside Zenoh with a traceback once a session opens."""
+    for key, value in settings.items():
+        here = [*loc, str(key)]
+        if isinstance(value, dict):
+            _check_files_exist(path, node, value, here)
+        elif isinstance(value, Path) and not value.is_file():
+            line = line_of(node, here)
+            what = "does not exist" if not value.exists() else "is not a file"
+            raise UserError(str(path), f"line {line}" if line else "", f"{'.'.join(here)}: {value} {what}")

@@ -50,10 +50,17 @@ class DetectTarget(RobotLeaf):
         if result is None:
             return Status.RUNNING
         detections: list[Detection] = result.value or []
-        matching = [d for d in detections if d.label == self.label and d.score >= self.min_score]
+        matching = [
+            d
+            for d in detections
+            if d.label == self.label and d.score >= self.min_score and d.centre is not None
+        ]
         if not matching:
-            seen = ", ".join(f"{d.label} ({d.score:.2f})" for d in detections) or "nothing"
-            raise LeafFailure(f"no '{self.label}' with score >= {self.min_score:.2f}; saw {seen}")
+            seen = (
+                ", ".join(f"{d.label} ({d.score:.2f}{'' if d.centre else ', no depth'})" for d in detections)
+                or "nothing"
+            )
+            raise LeafFailure(f"no '{self.label}' with score >= {self.min_score:.2f} and a depth; saw {seen}")
         best = max(matching, key=lambda d: d.score)
         T_cG = frames.matrix_from_pose(self.pose_at_detection) @ frames.matrix_from_pose(
             self.driver.camera_to_base()

@@ -122,6 +122,8 @@ class LocalMonitorDriver:
             T_cG = frames.matrix_from_pose(self.base.pose()) @ frames.matrix_from_pose(self._camera_to_base)
             objects = []
             for det in self._detect_now(None):
+                if det.centre is None:  # no depth at the object: position unknown
+                    continue
                 p = frames.transform_point(det.centre, T_cG, here.frame_id)
                 if (
                     np.isfinite(p.as_array()).all()
@@ -135,7 +137,9 @@ class LocalMonitorDriver:
     def _detect_now(self, label: str | None) -> list[Detection]:
         frame = self.camera.read()
         return [
-            d.model_copy(update={"centre": d.centre.model_copy(update={"frame_id": self.camera_frame})})
+            d
+            if d.centre is None
+            else d.model_copy(update={"centre": d.centre.model_copy(update={"frame_id": self.camera_frame})})
             for d in self.detector.detect(frame, label)
         ]
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 
 import cv2
@@ -262,7 +261,7 @@ class YoloOnnxDetector:
     def detect(self, frame: RGBDFrame, label: str | None = None) -> list[Detection]:
         """Detections with centres from the median depth of the box's central region.
 
-        Centres are NaN when the frame has no valid depth there (monocular use).
+        Centres are None when the frame has no valid depth there (monocular use).
         """
         out = []
         intr = frame.intrinsics
@@ -276,12 +275,16 @@ class YoloOnnxDetector:
                 max(0, int(cy) - hh) : int(cy) + hh + 1, max(0, int(cx) - hw) : int(cx) + hw + 1
             ]
             valid = patch[patch > 0]
-            z = float(np.median(valid)) if valid.size else math.nan
-            centre = Vector3(
-                frame_id=self.frame_id,
-                x_m=(cx - intr.cx_px) / intr.fx_px * z,
-                y_m=(cy - intr.cy_px) / intr.fy_px * z,
-                z_m=z,
+            z = float(np.median(valid)) if valid.size else None
+            centre = (
+                None
+                if z is None
+                else Vector3(
+                    frame_id=self.frame_id,
+                    x_m=(cx - intr.cx_px) / intr.fx_px * z,
+                    y_m=(cy - intr.cy_px) / intr.fy_px * z,
+                    z_m=z,
+                )
             )
             out.append(
                 Detection(

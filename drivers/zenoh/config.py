@@ -9,14 +9,40 @@ and TLS.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import zenoh
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+# <protocol>/<host>:<port>, optionally followed by Zenoh's ?config or #metadata; IPv6 in [].
+_IP_LOCATOR = re.compile(
+    r"^(tcp|udp|tls|quic|ws)/(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):([0-9]{1,5})([?#].*)?$"
+)
+MAX_LEASE_S = 3600.0  # a peer silent for an hour is gone; longer is a unit mistake
+
+
+def check_locator(locator: str) -> str:
+    """A Zenoh locator such as 'tcp/127.0.0.1:7447' with a port in 1..65535.
+
+    Raises:
+        ValueError: naming what was expected.
+    """
+    if locator.startswith(("unixsock-stream/", "unixpipe/", "vsock/", "serial/")):
+        return locator
+    m = _IP_LOCATOR.match(locator)
+    if m is None:
+        raise ValueError(
+            f"{locator!r} is not a Zenoh locator: expected <protocol>/<host>:<port>, "
+            "e.g. 'tcp/127.0.0.1:7447'"
+        )
+    if not 1 <= int(m.group(3)) <= 65535:
+        raise ValueError(f"{locator!r}: port {int(m.group(3))} is out of range 1..65535")
+    return locator
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Credentials(_Strict):
@@ -56,15 +82,23 @@ class ZenohSettings(_Strict):
         "tcp/127.0.0.1:7447", description="Locator the orchestrator listens on and agents connect to."
     )
     lease_s: float = Field(
-        1.0, gt=0, description="Transport lease: a frozen peer is dropped after this, seconds."
+        1.0,
+        gt=0,
+        le=MAX_LEASE_S,
+        description="Transport lease: a frozen peer is dropped after this, seconds.",
     )
     request_timeout_s: float = Field(
-        2.0, gt=0, description="Time to wait for a robot to accept a command, seconds."
+        2.0, gt=0, le=MAX_LEASE_S, description="Time to wait for a robot to accept a command, seconds."
     )
-    state_rate_hz: float = Field(10.0, gt=0, description="Agents' state publication rate, Hz.")
+    state_rate_hz: float = Field(10.0, gt=0, le=1000.0, description="Agents' state publication rate, Hz.")
     auth: AuthSettings | None = None
     access_control: bool = Field(False, description="Only the orchestrator may send commands (needs auth).")
     tls: TlsSettings | None = None
+
+    @field_validator("router")
+    @classmethod
+    def _router_is_a_locator(cls, v: str) -> str:
+        return check_locator(v)
 
     def resolve_paths(self, base: Path) -> ZenohSettings:
         """Make every file path absolute relative to ``base`` (the site file's folder)."""

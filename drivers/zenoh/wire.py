@@ -27,14 +27,18 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from drivers.messages import (
+    MAX_SAMPLES,
     CommandResult,
     CommandState,
     Detection,
+    Distance,
     GraspCommand,
+    Name,
     PlaceCommand,
     Pose,
     ShapeSampleBatch,
     SpotObservation,
+    Stamp,
     Vector3,
 )
 
@@ -49,7 +53,7 @@ class WireError(ValueError):
 
 
 class _Wire(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class MoveBaseArgs(_Wire):
@@ -57,18 +61,18 @@ class MoveBaseArgs(_Wire):
 
 
 class DetectArgs(_Wire):
-    label: str | None = None
+    label: Name | None = None
 
 
 class CollectSamplesArgs(_Wire):
-    label: str
-    n: int = Field(ge=1, le=100_000)
+    label: Name
+    n: int = Field(ge=1, le=MAX_SAMPLES)
 
 
 class ObserveSpotArgs(_Wire):
-    spot: str
+    spot: Name
     centre: Vector3
-    radius_m: float = Field(ge=0.0)
+    radius_m: Distance = Field(description="Radius around the spot centre to look in, metres.")
 
 
 class NoArgs(_Wire):
@@ -105,7 +109,7 @@ class ErrorReply(_Wire):
 class GoalFeedback(_Wire):
     goal_id: str
     text: str
-    stamp_s: float
+    stamp_s: Stamp
 
 
 class RobotState(_Wire):
@@ -113,7 +117,7 @@ class RobotState(_Wire):
     role: str
     pose: Pose
     active_goals: list[str] = Field(default_factory=list)
-    stamp_s: float
+    stamp_s: Stamp
 
 
 class RobotInfo(_Wire):

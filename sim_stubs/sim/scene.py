@@ -1,9 +1,10 @@
 """Scene files (``sim_stubs/scenes/*.yaml``): what the simulated world contains.
 
 Tables, objects, the simulated RGB-D camera and the robots' start poses, in the global frame
-(``map``, z up, floor at z = 0). Metres and radians throughout; pixels are ``*_px``. Validated
-with pydantic; errors name the file, the key path and its line (like ``orchestrator.site``,
-which this module does not import).
+(``map``, z up, floor at z = 0). Metres and radians throughout; pixels are ``*_px``. Read with
+:func:`drivers.user_files.load_yaml` (the loader site files use) and validated with pydantic;
+errors are :class:`~drivers.user_files.UserError` naming the file, the line and the key path.
+Every number is finite and within the wire's physical bounds.
 
 Object poses in the file are static placements; what moves during a run (objects carried by
 the manipulator) lives in :class:`ObjectState`, one per object, which the world mutates.
@@ -14,50 +15,38 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from drivers.camera_types import CameraIntrinsics
+from drivers.messages import Distance, Extent, Metres, Name, Radians
+from drivers.user_files import UserError, load_yaml, validation_error
 
-
-class SceneError(ValueError):
-    """A mistake in a scene file, printed as one line.
-
-    Args:
-        path: The scene file.
-        key: Key path in it, e.g. ``objects.cup.shape`` ('' for the whole file).
-        message: What was wrong and what was expected (may end with the line number).
-    """
-
-    def __init__(self, path: str, key: str, message: str) -> None:
-        self.path, self.key, self.message = str(path), key, message
-        super().__init__(str(self))
-
-    def __str__(self) -> str:
-        place = f"{self.path}: {self.key}" if self.key else self.path
-        return f"{place}: {self.message}"
+SceneError = UserError
+"""Scene files raise the one user-file error (the name is kept for callers that catch it)."""
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-BGR = tuple[int, int, int]
+Channel = Annotated[int, Field(ge=0, le=255)]
+BGR = tuple[Channel, Channel, Channel]
+Px = Annotated[float, Field(ge=-100_000.0, le=100_000.0)]
 
 
 class TableConfig(_Strict):
     """A table as a solid block from the floor to its top: centre, footprint, top height, yaw."""
 
-    name: str
-    x_m: float
-    y_m: float
-    length_m: float = Field(gt=0.0, description="Footprint along the table's own x, metres.")
-    width_m: float = Field(gt=0.0, description="Footprint along the table's own y, metres.")
-    height_m: float = Field(gt=0.0, description="Height of the top above the floor, metres.")
-    yaw_rad: float = 0.0
+    name: Name
+    x_m: Metres
+    y_m: Metres
+    length_m: Extent = Field(description="Footprint along the table's own x, metres.")
+    width_m: Extent = Field(description="Footprint along the table's own y, metres.")
+    height_m: Extent = Field(description="Height of the top above the floor, metres.")
+    yaw_rad: Radians = 0.0
     colour_bgr: BGR = (70, 100, 140)
 
     def contains(self, x_m: float, y_m: float) -> bool:
@@ -74,16 +63,16 @@ class ObjectConfig(_Strict):
     equal ``width_m``). ``on`` is ``floor``, ``table`` (the table under (x, y)) or a table name.
     """
 
-    name: str
-    label: str
+    name: Name
+    label: Name
     shape: Literal["box", "cylinder"]
-    length_m: float = Field(gt=0.0)
-    width_m: float = Field(gt=0.0)
-    height_m: float = Field(gt=0.0)
-    x_m: float
-    y_m: float
-    yaw_rad: float = 0.0
-    on: str = "table"
+    length_m: Extent
+    width_m: Extent
+    height_m: Extent
+    x_m: Metres
+    y_m: Metres
+    yaw_rad: Radians = 0.0
+    on: Name = "table"
     colour_bgr: BGR = (60, 140, 220)
 
     @model_validator(mode="after")
@@ -99,16 +88,18 @@ class CameraConfig(_Strict):
     """The simulated RGB-D camera: colour intrinsics (depth is aligned to them) and the depth
     sensor model. Defaults are a D435 at 848x480."""
 
-    width_px: int = Field(848, gt=0)
-    height_px: int = Field(480, gt=0)
-    fx_px: float = Field(447.0, gt=0.0)
-    fy_px: float = Field(447.0, gt=0.0)
-    cx_px: float = 424.0
-    cy_px: float = 240.0
-    fps: int = Field(30, gt=0)
-    subpixel_px: float = Field(0.08, ge=0.0, description="Stereo matching error, pixels (Intel: 0.08).")
-    baseline_m: float = Field(0.05, gt=0.0, description="Stereo baseline, metres.")
-    depth_unit_m: float = Field(0.001, gt=0.0, description="Depth quantisation step (z16 unit), metres.")
+    width_px: int = Field(848, gt=0, le=10_000)
+    height_px: int = Field(480, gt=0, le=10_000)
+    fx_px: float = Field(447.0, gt=0.0, le=100_000.0)
+    fy_px: float = Field(447.0, gt=0.0, le=100_000.0)
+    cx_px: Px = 424.0
+    cy_px: Px = 240.0
+    fps: int = Field(30, gt=0, le=1000)
+    subpixel_px: float = Field(
+        0.08, ge=0.0, le=100.0, description="Stereo matching error, pixels (Intel: 0.08)."
+    )
+    baseline_m: Extent = Field(0.05, description="Stereo baseline, metres.")
+    depth_unit_m: Extent = Field(0.001, description="Depth quantisation step (z16 unit), metres.")
     grazing_hole_rad: float = Field(
         math.radians(82.0),
         gt=0.0,
@@ -121,9 +112,9 @@ class CameraConfig(_Strict):
     flying_pixel_prob: float = Field(
         0.2, ge=0.0, le=1.0, description="Share of depth-edge pixels smeared towards the background."
     )
-    min_range_m: float = Field(0.2, ge=0.0, description="Nearer returns are missing, metres.")
-    max_range_m: float = Field(10.0, gt=0.0, description="Farther returns are missing, metres.")
-    depth_to_colour_m: tuple[float, float, float] = Field(
+    min_range_m: Distance = Field(0.2, description="Nearer returns are missing, metres.")
+    max_range_m: float = Field(10.0, gt=0.0, le=1000.0, description="Farther returns are missing, metres.")
+    depth_to_colour_m: tuple[Metres, Metres, Metres] = Field(
         (0.0, 0.0, 0.0),
         description="Colour sensor origin seen from the depth sensor, metres; non-zero renders depth twice.",
     )
@@ -142,9 +133,9 @@ class CameraConfig(_Strict):
 class RobotStart(_Strict):
     """A robot base's start pose on the floor, global frame."""
 
-    x_m: float
-    y_m: float
-    yaw_rad: float = 0.0
+    x_m: Metres
+    y_m: Metres
+    yaw_rad: Radians = 0.0
 
 
 @dataclasses.dataclass
@@ -169,15 +160,15 @@ class ObjectState:
 class Scene(_Strict):
     """One simulated world."""
 
-    name: str
-    frame_id: str = "map"
-    tables: list[TableConfig] = Field(default_factory=list)
-    objects: list[ObjectConfig] = Field(default_factory=list)
+    name: Name
+    frame_id: Name = "map"
+    tables: list[TableConfig] = Field(default_factory=list, max_length=1000)
+    objects: list[ObjectConfig] = Field(default_factory=list, max_length=1000)
     camera: CameraConfig = Field(default_factory=CameraConfig)
-    robots: dict[str, RobotStart] = Field(default_factory=dict)
+    robots: dict[Name, RobotStart] = Field(default_factory=dict)
     floor_colour_bgr: BGR = (95, 95, 95)
     background_colour_bgr: BGR = (170, 175, 180)
-    seed: int = 0
+    seed: int = Field(0, ge=0, lt=2**63)
 
     @model_validator(mode="after")
     def _consistent(self) -> Scene:
@@ -209,7 +200,8 @@ class Scene(_Strict):
             if t.name == obj.on:
                 return t.height_m
         raise ValueError(
-            f"object {obj.name!r}: on: {obj.on!r} is neither 'floor', 'table' nor a table name {[t.name for t in self.tables]}"
+            f"object {obj.name!r}: on: {obj.on!r} is neither 'floor', 'table' "
+            f"nor a table name {[t.name for t in self.tables]}"
         )
 
     def object_index(self, name: str) -> int:
@@ -236,35 +228,21 @@ def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene file.
 
     Raises:
-        SceneError: unreadable file, YAML syntax, or a failing value; names the key and line.
+        UserError: unreadable file, YAML syntax, or a failing value; names the line and key.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SceneError(str(path), "", f"cannot read scene file: {exc.strerror}") from None
-    try:
-        node = yaml.compose(text)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark else ""
-        raise SceneError(str(path), "", f"YAML syntax error: {getattr(exc, 'problem', exc)}{where}") from None
+    data, node = load_yaml(path, "scene file")
     if not isinstance(data, dict):
-        raise SceneError(str(path), "", "expected a mapping with keys name, tables, objects, camera, robots")
-    for obj in data.get("objects") or []:
+        raise UserError(str(path), "", "expected a mapping with keys name, tables, objects, camera, robots")
+    objects = data.get("objects")
+    for obj in objects if isinstance(objects, list) else []:
         # YAML 1.1 reads a bare ``on`` key as the boolean True.
         if isinstance(obj, dict) and True in obj and "on" not in obj:
             obj["on"] = obj.pop(True)
     try:
         return Scene.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = list(err["loc"])
-        line = _line_of(node, loc)
-        where = f" (line {line})" if line else ""
-        msg = err["msg"].removeprefix("Value error, ")
-        raise SceneError(str(path), _key_name(data, loc), f"{msg}{where}") from None
+        raise validation_error(path, node, exc, key_name=lambda loc: _key_name(data, loc)) from None
 
 
 def _key_name(data: dict, loc: list) -> str:
@@ -279,22 +257,3 @@ def _key_name(data: dict, loc: list) -> str:
             parts.append(str(p))
             node = node.get(p) if isinstance(node, dict) else None
     return ".".join(parts)
-
-
-def _line_of(node: yaml.Node | None, loc: list) -> int | None:
-    """1-based line of the deepest node along ``loc`` that exists in the YAML."""
-    line = None
-    for key in loc:
-        if isinstance(node, yaml.SequenceNode) and isinstance(key, int) and key < len(node.value):
-            node = node.value[key]
-            line = node.start_mark.line + 1
-        elif isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
-                if k.value == str(key):
-                    line, node = k.start_mark.line + 1, v
-                    break
-            else:
-                break
-        else:
-            break
-    return line

@@ -226,12 +226,15 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kwargs: dict):
     from orchestrator.sim_launch import DEFAULT_SCENE
+    from sim_stubs.sim.scene import load_scene
 
     sim = (
         worlds.SimOptions(scene=args.scene or DEFAULT_SCENE, seed=args.seed, time_scale=args.time_scale)
         if args.sim
         else None
     )
+    if sim is not None:
+        load_scene(sim.scene)  # a scene mistake exits 2 here, not in the world's process
     if not args.quiet:
         where = (
             f"the SIMULATION of {sim.scene.name} (seed {sim.seed}, {sim.time_scale:g}x real time)"

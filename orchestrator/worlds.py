@@ -89,7 +89,11 @@ def run_on_zenoh(
     from orchestrator.sim_launch import SimProcesses
 
     z = site.zenoh
-    with ZenohFleet(z, site.roles(), site.command_timeouts_s) as fleet:
+    try:
+        fleet = ZenohFleet(z, site.roles(), site.command_timeouts_s)
+    except KeyboardInterrupt:  # Ctrl-C before the first tick: nothing moved, still a record
+        return _interrupted_before_run(tree, site, sim, run_kwargs["record_dir"])
+    with fleet:
         processes = (
             SimProcesses(
                 site=site_path,
@@ -103,14 +107,16 @@ def run_on_zenoh(
             else nullcontext()
         )
         with processes:
-            if sim is not None:
-                processes.wait_ready(connect_timeout_s)
             try:
+                if sim is not None:
+                    processes.wait_ready(connect_timeout_s)
                 fleet.connect(connect_timeout_s)
             except RobotUnavailable as exc:
                 raise UserError(
                     str(site_path), "robots", f"{exc} (is `spotter agent` running and pointed at {z.router}?)"
                 ) from None
+            except KeyboardInterrupt:
+                return _interrupted_before_run(tree, site, sim, run_kwargs["record_dir"])
             result = run_tree(
                 tree,
                 site=site,
@@ -122,6 +128,26 @@ def run_on_zenoh(
     if sim is not None:
         add_ground_truth(result, sim.scene)
     return result
+
+
+def _interrupted_before_run(
+    tree: LoadedTree, site: Site, sim: SimOptions | None, record_dir: Path
+) -> RunResult:
+    """The record of a run interrupted while waiting for the robots' agents."""
+    from orchestrator.run_record import build_report
+
+    reason = "interrupted by the user while waiting for the robots' agents"
+    report = build_report(
+        outcome="INTERRUPTED",
+        failure_reason=reason,
+        tree=str(tree.path),
+        ticks=0,
+        sections={},
+        extra={"site": site.name, **zenoh_report_extra(site, sim)},
+    )
+    record_dir.mkdir(parents=True, exist_ok=True)
+    write_report(record_dir / "report.json", report)
+    return RunResult("INTERRUPTED", reason, 0, record_dir, report)
 
 
 def add_ground_truth(result: RunResult, scene_path: Path) -> None:

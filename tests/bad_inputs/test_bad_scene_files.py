@@ -12,7 +12,8 @@ from tests.zenoh_processes import REPO
 
 PAPER_SCENE = (REPO / "sim_stubs" / "scenes" / "paper_lab.yaml").read_text()
 TABLE = "  - {name: t, x_m: 0.0, y_m: 0.0, length_m: 1.0, width_m: 1.0, height_m: 0.5}\n"
-OBJECT = "  - {name: cup, label: cup, shape: box, length_m: 0.1, width_m: 0.1, height_m: 0.1, x_m: 0.0, y_m: 0.0}\n"
+OBJECT = "  - {name: cup, label: cup, shape: box, length_m: 0.1, width_m: 0.1, height_m: 0.1,"
+OBJECT += " x_m: 0.0, y_m: 0.0}\n"
 GOOD = "name: s\ntables:\n" + TABLE + "objects:\n" + OBJECT
 
 CASES = [

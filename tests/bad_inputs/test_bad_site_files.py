@@ -73,6 +73,11 @@ CASES = [
     ("empty file", "", "expected a mapping"),
     ("a list, not a mapping", "- name: lab\n", "expected a mapping"),
     ("YAML syntax error", "name: lab\nrobots: [monitor\n", "line 3: YAML syntax error"),
+    (
+        "python object tag",
+        GOOD + "calibration: !!python/object/apply:os.system [true]\n",
+        "line 11: YAML syntax error: could not determine a constructor",
+    ),
     ("tab indentation", "name: lab\nrobots:\n\tmonitor: {}\n", "line 3: YAML syntax error"),
     (
         "duplicate robot key",

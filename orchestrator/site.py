@@ -174,6 +174,14 @@ def load_site(path: str | Path) -> Site:
     data, node = load_yaml(path, "site file")
     if not isinstance(data, dict):
         raise UserError(str(path), "", "expected a mapping with keys name, robots, placement_spots")
+    robots = data.get("robots")
+    for name in robots if isinstance(robots, dict) else []:
+        if not ROBOT_NAME.match(str(name)):
+            raise UserError(
+                str(path),
+                f"line {line_of(node, ['robots', str(name)])}",
+                f"robots.{name}: a robot name is 1-64 letters, digits, '_' or '-' (it is a Zenoh key chunk)",
+            )
     try:
         site = Site.model_validate(data)
     except ValidationError as exc:

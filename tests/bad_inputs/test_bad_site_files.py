@@ -118,12 +118,12 @@ CASES = [
     (
         "robot name with a slash",
         GOOD.replace("  manipulator:", "  arm/1:"),
-        "line 6: robots.arm/1.[key]: String should match pattern",
+        "line 6: robots.arm/1: a robot name is 1-64 letters, digits, '_' or '-'",
     ),
     (
         "robot name with a wildcard",
         GOOD.replace("  manipulator:", "  '*':"),
-        "robots.*.[key]: String should match pattern",
+        "line 6: robots.*: a robot name is 1-64 letters",
     ),
     ("lease_s: .inf", _zenoh("lease_s: .inf\n"), "zenoh.lease_s: Input should be a finite number"),
     ("lease_s: -1", _zenoh("lease_s: -1\n"), "zenoh.lease_s: Input should be greater than 0"),

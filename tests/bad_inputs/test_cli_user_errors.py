@@ -31,7 +31,7 @@ def test_agent_for_a_robot_name_that_is_not_a_key_chunk_exits_2_at_once(tmp_path
         cwd=REPO,
     )
     assert proc.returncode == 2
-    _one_line_error(proc.stderr, f"{site}:line ", "robots.arm*1.[key]: String should match pattern")
+    _one_line_error(proc.stderr, f"{site}:line ", "robots.arm*1: a robot name is 1-64 letters")
 
 
 def test_agent_for_a_robot_not_in_the_site_exits_2(tmp_path, capsys):

@@ -7,6 +7,7 @@ traceback. A run exits 0 on SUCCESS, 1 on FAILURE, 130 when interrupted.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -35,6 +36,25 @@ def main(argv: list[str] | None = None) -> int:
         return exc.exit_code
 
 
+def _signed(text: str) -> float:
+    """An option's number: finite (argparse exits 2 naming the option)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _finite(text: str) -> float:
+    """An option's number: finite and not negative."""
+    value = _signed(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="spotter", description="Run cooperative-manipulation behaviour trees.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -61,15 +81,20 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--record", type=Path, help="run record directory (default: runs/<timestamp>/)")
     r.add_argument(
-        "--rate", type=float, default=20.0, help="tick rate in Hz (0: as fast as possible; default 20)"
+        "--rate", type=_finite, default=20.0, help="tick rate in Hz (0: as fast as possible; default 20)"
     )
-    r.add_argument("--timeout", type=float, help="give up after this many seconds")
+    r.add_argument("--timeout", type=_finite, help="give up after this many seconds")
     r.add_argument("--seed", type=int, default=0, help="seed of the stub or simulated world")
     r.add_argument("--scene", type=Path, default=None, help="--sim: scene file (default: the paper's lab)")
-    r.add_argument("--time-scale", type=float, default=10.0, help="--sim: simulated seconds per wall second")
+    r.add_argument(
+        "--time-scale", type=_finite, default=10.0, help="--sim: simulated seconds per wall second"
+    )
     r.add_argument("--quiet", action="store_true", help="print only the outcome")
     r.add_argument(
-        "--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)"
+        "--connect-timeout",
+        type=_finite,
+        default=15.0,
+        help="seconds to wait for every robot's agent (Zenoh)",
     )
     r.set_defaults(func=_run)
 
@@ -81,21 +106,21 @@ def _parser() -> argparse.ArgumentParser:
     cworld.add_argument("--stub", action="store_true")
     cworld.add_argument("--sim", action="store_true")
     c.add_argument("--label", default="bottle", help="the object to evaluate")
-    c.add_argument("--start-deg", type=float, default=0.0)
-    c.add_argument("--step-deg", type=float, default=30.0)
+    c.add_argument("--start-deg", type=_signed, default=0.0)
+    c.add_argument("--step-deg", type=_finite, default=30.0)
     c.add_argument(
         "--span-deg",
-        type=float,
+        type=_finite,
         default=90.0,
         help="views from start to start+span inclusive (paper: 0, 30, 60, 90)",
     )
     c.add_argument("--samples", type=int, default=1000, help="samples per view (paper: 1000)")
-    c.add_argument("--radius-m", type=float, default=1.0)
+    c.add_argument("--radius-m", type=_finite, default=1.0)
     c.add_argument("--record", type=Path)
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--scene", type=Path, default=None)
-    c.add_argument("--time-scale", type=float, default=10.0)
-    c.add_argument("--connect-timeout", type=float, default=15.0)
+    c.add_argument("--time-scale", type=_finite, default=10.0)
+    c.add_argument("--connect-timeout", type=_finite, default=15.0)
     c.set_defaults(func=_calibrate, rate=0.0, timeout=None, quiet=True)
 
     pl = sub.add_parser("plot", help="draw the figures of a run record again")
@@ -141,7 +166,7 @@ def _sim_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="scene file (default: the paper's lab)")
     p.add_argument("--seed", type=int, default=0, help="seed of the world (render noise, localisation error)")
     p.add_argument(
-        "--time-scale", type=float, default=10.0, help="simulated seconds per wall second (1: real time)"
+        "--time-scale", type=_finite, default=10.0, help="simulated seconds per wall second (1: real time)"
     )
 
 

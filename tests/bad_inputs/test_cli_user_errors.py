@@ -7,6 +7,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from orchestrator.cli import main
 from tests.zenoh_processes import REPO, Proc, free_port, write_site
 
@@ -76,3 +78,16 @@ def test_ctrl_c_while_waiting_for_agents_exits_130_with_a_record_and_no_tracebac
     assert "Traceback" not in run.text(), run.text()
     report = json.loads((tmp_path / "rec" / "report.json").read_text())
     assert report["outcome"] == "INTERRUPTED" and "waiting for the robots' agents" in report["failure_reason"]
+
+
+def test_non_finite_or_negative_option_numbers_exit_2_naming_the_option(capsys):
+    for option, value, expected in [
+        ("--rate", "nan", "argument --rate: expected a finite number, got 'nan'"),
+        ("--timeout", "inf", "argument --timeout: expected a finite number, got 'inf'"),
+        ("--connect-timeout", "-1", "argument --connect-timeout: expected a number >= 0, got '-1'"),
+    ]:
+        with pytest.raises(SystemExit) as exit_:
+            main(["run", PAPER_TREE, "--stub", option, value])
+        assert exit_.value.code == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err and expected in err

@@ -9,6 +9,7 @@ import math
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 from drivers.messages import CuboidEstimate, Vector3, wrap_angle
 
@@ -82,7 +83,7 @@ def make_cuboid(
     stamp_s: float,
     method: str,
     info: dict | None = None,
-) -> CuboidFit:
+) -> CuboidFit | None:
     """Build a :class:`CuboidFit` from a footprint rectangle in plane coordinates.
 
     Args:
@@ -90,6 +91,10 @@ def make_cuboid(
         dims_ab_m: Footprint side lengths along angle_rad and perpendicular to it, metres.
         angle_rad: Direction of the first side in the plane basis, radians.
         height_m: Height above the plane, metres.
+
+    Returns:
+        The fit, or None when it breaks the wire's physical bounds (non-finite, or an edge
+        over ``MAX_EXTENT_M``): such a fit is no fit, and counts as a miss.
     """
     a_len, b_len = dims_ab_m
     if b_len > a_len:  # canonical order: length is the longer horizontal edge
@@ -108,13 +113,18 @@ def make_cuboid(
             for sa, sb in ((1, 1), (-1, 1), (-1, -1), (1, -1))
         ]
     )
-    est = CuboidEstimate(
-        label=label,
-        centre=Vector3(frame_id=frame_id, x_m=float(centre[0]), y_m=float(centre[1]), z_m=float(centre[2])),
-        yaw_rad=wrap_angle(math.atan2(da[2], da[0])),
-        length_m=float(a_len),
-        width_m=float(b_len),
-        height_m=float(height_m),
-        stamp_s=stamp_s,
-    )
+    try:
+        est = CuboidEstimate(
+            label=label,
+            centre=Vector3(
+                frame_id=frame_id, x_m=float(centre[0]), y_m=float(centre[1]), z_m=float(centre[2])
+            ),
+            yaw_rad=wrap_angle(math.atan2(da[2], da[0])),
+            length_m=float(a_len),
+            width_m=float(b_len),
+            height_m=float(height_m),
+            stamp_s=stamp_s,
+        )
+    except ValidationError:
+        return None
     return CuboidFit(est, plane, wrap_angle(angle_rad), corners, method, dict(info or {}))

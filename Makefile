@@ -25,7 +25,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 # Property-based fuzzing of every agent request with many more examples than CI runs
-# (hypothesis profile 'fuzz', tests/bad_inputs/conftest.py); about 10 minutes on 2 cores.
+# (hypothesis profile "fuzz": 2000 per parser test, 500 requests to a real agent).
 fuzz: $(STAMP)
 	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q tests/bad_inputs/test_wire_fuzz.py --hypothesis-show-statistics
 

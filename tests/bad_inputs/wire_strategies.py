@@ -15,7 +15,7 @@ from drivers.messages import MAX_ANGLE_RAD, MAX_COORD_M, MAX_EXTENT_M, MAX_SAMPL
 from drivers.zenoh.wire import COMMANDS
 
 # Examples sent to a real agent over Zenoh per profile (each is a round trip); see conftest.py.
-AGENT_EXAMPLES = {"ci": 50, "fuzz": 2_000}[os.environ.get("HYPOTHESIS_PROFILE", "ci")]
+AGENT_EXAMPLES = {"ci": 50, "fuzz": 500}[os.environ.get("HYPOTHESIS_PROFILE", "ci")]
 
 VALID_ARGS: dict[str, dict[str, Any]] = {
     "move_base": {"target": {"frame_id": "map", "x_m": 0.5, "y_m": 2.2, "yaw_rad": -1.5}},

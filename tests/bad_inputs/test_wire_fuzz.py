@@ -7,6 +7,7 @@ Bounded in CI (profile 'ci'); ``make fuzz`` runs the 'fuzz' profile.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import threading
@@ -26,6 +27,7 @@ from tests.bad_inputs.wire_strategies import (
     check_in_bounds,
     near_valid,
     requests,
+    weighted,
 )
 from tests.zenoh_processes import Proc, free_port, start_agent, write_site
 
@@ -33,7 +35,7 @@ from tests.zenoh_processes import Proc, free_port, start_agent, write_site
 @pytest.mark.parametrize("command", sorted(COMMANDS))
 @given(data=st.data())
 def test_parser_refuses_with_a_reason_or_accepts_only_finite_in_bounds_args(command, data):
-    args = data.draw(near_valid(command) | any_json)
+    args = data.draw(weighted(near_valid(command), any_json))
     try:
         parsed = parse_args(command, args) if isinstance(args, dict) else parse_args(command, {"_": args})
     except WireError as exc:
@@ -143,7 +145,24 @@ def test_non_finite_move_base_is_refused_naming_the_field_and_the_robot_does_not
     assert after.pose == before.pose and not after.active_goals
 
 
-_goal_ids = st.from_regex(r"[A-Za-z0-9_-]{1,16}", fullmatch=True) | any_json
+_goal_ids = weighted(st.from_regex(r"[A-Za-z0-9_-]{1,16}", fullmatch=True), any_json)
+
+
+_sent = itertools.count()
+
+
+def _fresh_goal_id(payload: bytes) -> bytes:
+    """A well-formed goal_id made unique per request, so that acceptance is not hidden behind
+    'goal_id already used' (hypothesis repeats short ids)."""
+    try:
+        body = json.loads(payload)
+    except ValueError:
+        return payload
+    if isinstance(body, dict) and isinstance(body.get("goal_id"), str) and body["goal_id"].isascii():
+        if body["goal_id"].replace("_", "").replace("-", "").isalnum():
+            body["goal_id"] = f"{body['goal_id'][:40]}-{next(_sent)}"
+            return json.dumps(body, allow_nan=True).encode()
+    return payload
 
 
 def _valid(robot: str, command: str) -> tuple[str, str, bytes]:
@@ -164,6 +183,7 @@ def _valid(robot: str, command: str) -> tuple[str, str, bytes]:
 def test_agent_refuses_or_accepts_in_bounds_and_keeps_serving_with_finite_state(stub_agent, request):
     session, agent, states = stub_agent
     robot, command, payload = request
+    payload = _fresh_goal_id(payload)
     ok, text = _ask(session, robot, command, payload)
     reply = json.loads(text)
     event(f"{command} {'accepted' if ok else 'refused'}")

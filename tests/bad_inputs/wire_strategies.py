@@ -85,6 +85,12 @@ any_json = st.recursive(
 )
 
 
+def weighted(often: st.SearchStrategy, rarely: st.SearchStrategy, p_often: float = 0.8) -> st.SearchStrategy:
+    """``often`` with probability ``p_often``, else ``rarely`` (``a | b`` flattens nested unions,
+    which would give a single strategy a share of one in the many branches of ``any_json``)."""
+    return st.floats(0.0, 1.0).flatmap(lambda u: often if u < p_often else rarely)
+
+
 @st.composite
 def near_valid(draw: st.DrawFn, command: str) -> dict[str, Any]:
     """The command's valid arguments with some leaves replaced, removed or added."""
@@ -125,7 +131,7 @@ def requests(goal_ids: st.SearchStrategy[str]) -> st.SearchStrategy[tuple[str, s
             | any_json.map(dumps)
             | st.binary(max_size=64)
         )
-        payload = st.one_of(envelope, envelope, envelope, other)
+        payload = weighted(envelope, other)
         return st.tuples(robot, st.just(c), payload)
 
     return st.sampled_from(sorted(COMMANDS)).flatmap(for_command)

@@ -243,7 +243,7 @@ def _run(args: argparse.Namespace) -> int:
         result = _run_on_zenoh(args, tree, site, run_kwargs)
     line = f"spotter: {result.outcome} after {result.ticks} ticks"
     print(line + (f": {result.failure_reason}" if result.failure_reason else ""))
-    figures = _plots(result.report, result.record_dir)
+    figures = _plots(result.report, result.record_dir) if result.ticks else []  # nothing ran: no figures
     names = "".join(", " + f.name for f in figures)
     print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{names})")
     return result.exit_code

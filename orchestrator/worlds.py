@@ -134,7 +134,7 @@ def _interrupted_before_run(
     tree: LoadedTree, site: Site, sim: SimOptions | None, record_dir: Path
 ) -> RunResult:
     """The record of a run interrupted while waiting for the robots' agents."""
-    from orchestrator.run_record import build_report
+    from orchestrator.run_record import EventLog, build_report
 
     reason = "interrupted by the user while waiting for the robots' agents"
     report = build_report(
@@ -146,6 +146,9 @@ def _interrupted_before_run(
         extra={"site": site.name, **zenoh_report_extra(site, sim)},
     )
     record_dir.mkdir(parents=True, exist_ok=True)
+    events = EventLog(record_dir / "events.jsonl")
+    events.note(0, "end", outcome="INTERRUPTED", reason=reason)
+    events.close()
     write_report(record_dir / "report.json", report)
     return RunResult("INTERRUPTED", reason, 0, record_dir, report)
 

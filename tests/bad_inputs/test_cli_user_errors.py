@@ -78,6 +78,8 @@ def test_ctrl_c_while_waiting_for_agents_exits_130_with_a_record_and_no_tracebac
     assert "Traceback" not in run.text(), run.text()
     report = json.loads((tmp_path / "rec" / "report.json").read_text())
     assert report["outcome"] == "INTERRUPTED" and "waiting for the robots' agents" in report["failure_reason"]
+    events = [json.loads(line) for line in (tmp_path / "rec" / "events.jsonl").read_text().splitlines()]
+    assert events[-1]["type"] == "end" and events[-1]["outcome"] == "INTERRUPTED"
 
 
 def test_non_finite_or_negative_option_numbers_exit_2_naming_the_option(capsys):

@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: test lint demo faults bench clean conformance
+.PHONY: test lint demo faults fuzz bench clean conformance
 
 $(STAMP): pyproject.toml
 	@# The RealSense wheel needs Debian's libusb-1.0-0 to import.
@@ -36,6 +36,11 @@ conformance: $(STAMP)
 # The whole fault suite (CI runs a bounded sample of it with `make test`).
 faults: $(STAMP)
 	SPOTTER_FAULTS=full $(PY) -m pytest -q tests/faults
+
+# Property-based fuzzing of every agent request with many more examples than CI runs
+# (hypothesis profile "fuzz": 2000 per parser test, 500 requests to a real agent).
+fuzz: $(STAMP)
+	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q tests/bad_inputs/test_wire_fuzz.py --hypothesis-show-statistics
 
 demo: $(STAMP)
 	$(VENV)/bin/spotter run trees/cooperative_pick_place.xml --sim

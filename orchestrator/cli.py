@@ -8,6 +8,7 @@ SIGHUP: the tree is halted, robots stopped, children stopped and the record writ
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -36,6 +37,25 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"spotter: error: {exc}", file=sys.stderr)
         return exc.exit_code
+
+
+def _signed(text: str) -> float:
+    """An option's number: finite (argparse exits 2 naming the option)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _finite(text: str) -> float:
+    """An option's number: finite and not negative."""
+    value = _signed(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -71,12 +91,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--record", type=Path, help="run record directory (default: runs/<timestamp>/)")
     r.add_argument(
-        "--rate", type=float, default=20.0, help="tick rate in Hz (0: as fast as possible; default 20)"
+        "--rate", type=_finite, default=20.0, help="tick rate in Hz (0: as fast as possible; default 20)"
     )
-    r.add_argument("--timeout", type=float, help="give up after this many seconds")
+    r.add_argument("--timeout", type=_finite, help="give up after this many seconds")
     r.add_argument("--seed", type=int, default=0, help="seed of the stub or simulated world")
     r.add_argument("--scene", type=Path, default=None, help="--sim: scene file (default: the paper's lab)")
-    r.add_argument("--time-scale", type=float, default=10.0, help="--sim: simulated seconds per wall second")
+    r.add_argument(
+        "--time-scale", type=_finite, default=10.0, help="--sim: simulated seconds per wall second"
+    )
     r.add_argument("--quiet", action="store_true", help="print only the outcome")
     r.add_argument(
         "--groot",
@@ -87,7 +109,10 @@ def _parser() -> argparse.ArgumentParser:
         help="serve the running tree to Groot2 / btview over ZeroMQ on PORT and PORT+1 (default 1667)",
     )
     r.add_argument(
-        "--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)"
+        "--connect-timeout",
+        type=_finite,
+        default=15.0,
+        help="seconds to wait for every robot's agent (Zenoh)",
     )
     r.set_defaults(func=_run)
 
@@ -99,21 +124,21 @@ def _parser() -> argparse.ArgumentParser:
     cworld.add_argument("--stub", action="store_true")
     cworld.add_argument("--sim", action="store_true")
     c.add_argument("--label", default="bottle", help="the object to evaluate")
-    c.add_argument("--start-deg", type=float, default=0.0)
-    c.add_argument("--step-deg", type=float, default=30.0)
+    c.add_argument("--start-deg", type=_signed, default=0.0)
+    c.add_argument("--step-deg", type=_finite, default=30.0)
     c.add_argument(
         "--span-deg",
-        type=float,
+        type=_finite,
         default=90.0,
         help="views from start to start+span inclusive (paper: 0, 30, 60, 90)",
     )
     c.add_argument("--samples", type=int, default=1000, help="samples per view (paper: 1000)")
-    c.add_argument("--radius-m", type=float, default=1.0)
+    c.add_argument("--radius-m", type=_finite, default=1.0)
     c.add_argument("--record", type=Path)
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--scene", type=Path, default=None)
-    c.add_argument("--time-scale", type=float, default=10.0)
-    c.add_argument("--connect-timeout", type=float, default=15.0)
+    c.add_argument("--time-scale", type=_finite, default=10.0)
+    c.add_argument("--connect-timeout", type=_finite, default=15.0)
     c.set_defaults(func=_calibrate, rate=0.0, timeout=None, quiet=True)
 
     t = sub.add_parser(
@@ -204,7 +229,7 @@ def _sim_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scene", type=Path, default=DEFAULT_SCENE, help="scene file (default: the paper's lab)")
     p.add_argument("--seed", type=int, default=0, help="seed of the world (render noise, localisation error)")
     p.add_argument(
-        "--time-scale", type=float, default=10.0, help="simulated seconds per wall second (1: real time)"
+        "--time-scale", type=_finite, default=10.0, help="simulated seconds per wall second (1: real time)"
     )
 
 
@@ -312,7 +337,7 @@ def _run(args: argparse.Namespace) -> int:
             display.close()
     line = f"spotter: {result.outcome} after {result.ticks} ticks"
     print(line + (f": {result.failure_reason}" if result.failure_reason else ""))
-    figures = _plots(result.report, result.record_dir)
+    figures = _plots(result.report, result.record_dir) if result.ticks else []  # nothing ran: no figures
     names = "".join(", " + f.name for f in figures)
     print(f"spotter: record written to {result.record_dir}/ (events.jsonl, report.json{names})")
     return result.exit_code
@@ -324,12 +349,15 @@ def _mode(args: argparse.Namespace) -> str:
 
 def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kwargs: dict):
     from orchestrator.sim_launch import DEFAULT_SCENE
+    from sim_stubs.sim.scene import load_scene
 
     sim = (
         worlds.SimOptions(scene=args.scene or DEFAULT_SCENE, seed=args.seed, time_scale=args.time_scale)
         if args.sim
         else None
     )
+    if sim is not None:
+        load_scene(sim.scene)  # a scene mistake exits 2 here, not in the world's process
     if not args.quiet:
         where = (
             f"the SIMULATION of {sim.scene.name} (seed {sim.seed}, {sim.time_scale:g}x real time) "

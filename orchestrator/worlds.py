@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.errors import UserError
-from orchestrator.run_record import build_report, write_report
+from orchestrator.run_record import EventLog, build_report, write_report
 from orchestrator.runner import RunResult, run_tree
 from orchestrator.site import Site
 from orchestrator.stop_signals import shield
@@ -202,6 +202,10 @@ def _early_record(
         sections={},
         extra={"site": site.name, **extra},
     )
+    record_dir.mkdir(parents=True, exist_ok=True)
+    events = EventLog(record_dir / "events.jsonl")
+    events.note(0, "end", outcome=outcome, reason=reason)
+    events.close()
     write_report(record_dir / "report.json", report)
     return RunResult(outcome, reason, 0, record_dir, report)
 

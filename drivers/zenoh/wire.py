@@ -35,15 +35,19 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from drivers.messages import (
+    MAX_SAMPLES,
     CommandResult,
     CommandState,
     Detection,
+    Distance,
     GraspCommand,
+    Name,
     PlaceCommand,
     Pose,
     Progress,
     ShapeSampleBatch,
     SpotObservation,
+    Stamp,
     Vector3,
 )
 
@@ -58,7 +62,7 @@ class WireError(ValueError):
 
 
 class _Wire(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class MoveBaseArgs(_Wire):
@@ -66,18 +70,18 @@ class MoveBaseArgs(_Wire):
 
 
 class DetectArgs(_Wire):
-    label: str | None = None
+    label: Name | None = None
 
 
 class CollectSamplesArgs(_Wire):
-    label: str
-    n: int = Field(ge=1, le=100_000)
+    label: Name
+    n: int = Field(ge=1, le=MAX_SAMPLES)
 
 
 class ObserveSpotArgs(_Wire):
-    spot: str
+    spot: Name
     centre: Vector3
-    radius_m: float = Field(ge=0.0)
+    radius_m: Distance = Field(description="Radius around the spot centre to look in, metres.")
 
 
 class NoArgs(_Wire):
@@ -140,7 +144,7 @@ class GoalFeedback(_Wire):
 
     goal_id: str
     text: str = Field(description="Human-readable progress, e.g. '420/1000 samples'.")
-    stamp_s: float = Field(description="When the agent published it, POSIX seconds.")
+    stamp_s: Stamp = Field(description="When the agent published it, POSIX seconds.")
     progress: Progress | None = Field(
         None, description="Fraction done and the quantity counted (frames, metres), when the driver has it."
     )
@@ -151,7 +155,7 @@ class RobotState(_Wire):
     role: str
     pose: Pose
     active_goals: list[str] = Field(default_factory=list)
-    stamp_s: float
+    stamp_s: Stamp
 
 
 class RobotInfo(_Wire):

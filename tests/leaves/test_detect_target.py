@@ -26,7 +26,7 @@ def test_fails_naming_what_it_saw_when_no_detection_reaches_min_score(leaf_on_st
     t = leaf_on_stub(DetectTarget, {"robot": "monitor", "label": "bottle", "min_score": 0.95})
     assert t.run() is Status.FAILURE
     # The monitor sees both bottles of the lab (the target and the one on spot A).
-    assert t.feedback == "no 'bottle' with score >= 0.95; saw bottle (0.90), bottle (0.90)"
+    assert t.feedback == "no 'bottle' with score >= 0.95 and a depth; saw bottle (0.90), bottle (0.90)"
 
 
 def test_stays_running_with_the_robots_progress_until_the_detection_arrives(leaf_on_stub):

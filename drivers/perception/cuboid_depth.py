@@ -1,12 +1,25 @@
-"""Depth cuboid fit (Intel box-dimensioner style, made robust to D4xx noise).
+"""Depth cuboid fit (Intel box-dimensioner style, made robust to D4xx noise): the object, not its
+visible surface.
 
 Points inside the detection box are deprojected, the support plane (known, or fitted by RANSAC
 on a ring of pixels around the box) is removed, and the rest is described in plane
 coordinates, without the footprints of other objects that stand inside the box
-(:func:`drop_other_objects`). ``cv2.minAreaRect`` gives the initial footprint and yaw; because the hull of noisy
-points overestimates every side by ~2-3 sigma, each side is then placed robustly: at the median
-of the side-face points that see it, or, for hidden sides, by extrapolating the 2nd/98th
-percentiles of the top face (uniform-density assumption). Height is the median of the top band.
+(:func:`drop_other_objects`). Two primitives are fitted and the data decide between them
+(not the label): the side-face points of a vertical cylinder lie on a circle, those of a box
+on at most two straight faces; the primitive with the smaller median residual wins (the
+cylinder must beat the box by ``cylinder_preference``).
+
+* Box: ``cv2.minAreaRect`` gives the initial footprint and yaw; because the hull of noisy
+  points overestimates every side by ~2-3 sigma, each side is then placed robustly: at the
+  median of the side-face points that see it, or, for hidden sides, by extrapolating the
+  2nd/98th percentiles of the top face (uniform-density assumption).
+* Cylinder: a robust circle fit to the visible arc places the centre and the hidden half by
+  symmetry (the hidden side is assumed to mirror the seen one).
+
+Height is the top of the points (:meth:`DepthCuboidEstimator._height`). Assumed: the object
+stands upright on the plane, is convex, and is a box or a vertical cylinder; what is hidden
+(behind, or by a nearer object) is its mirror image of what is seen. Measured bias in the
+simulation: ``python -m benchmarks.accuracy``.
 """
 
 from __future__ import annotations
@@ -15,6 +28,7 @@ import math
 
 import cv2
 import numpy as np
+from scipy.optimize import least_squares
 
 from drivers.camera_types import CameraIntrinsics, RGBDFrame
 from drivers.messages import Detection
@@ -124,6 +138,18 @@ def drop_other_objects(
     return ~other[label]
 
 
+def _rectangle_residual_m(uv: np.ndarray, angle: float, lo_hi, faces) -> float:
+    """Median distance of side-face points (plane coordinates) to the nearest seen side of a
+    footprint rectangle, metres (every side when none was seen): a box shows at most two
+    planar faces, so an arc fits them badly however thin the rectangle."""
+    ca, sa = math.cos(angle), math.sin(angle)
+    coords = (uv[:, 0] * ca + uv[:, 1] * sa, -uv[:, 0] * sa + uv[:, 1] * ca)
+    seen = [(k, end) for k in (0, 1) for end in (0, 1) if faces[k][end]]
+    sides = seen or [(k, end) for k in (0, 1) for end in (0, 1)]
+    d = np.minimum.reduce([np.abs(coords[k] - lo_hi[k][end]) for k, end in sides])
+    return float(np.median(d))
+
+
 def _extent(values: np.ndarray) -> tuple[float, float]:
     """Ends of a uniform distribution from its 2nd and 98th percentiles (noise-robust)."""
     lo, hi = np.percentile(values, (2.0, 98.0))
@@ -161,6 +187,8 @@ class DepthCuboidEstimator:
         top_band_m: float = 0.012,
         footprint_cell_m: float = 0.01,
         min_edge_m: float = 0.005,
+        max_cylinder_radius_m: float = 0.25,
+        cylinder_preference: float = 0.9,
         frame_id: str = "monitor/camera",
     ) -> None:
         self.plane = plane
@@ -171,6 +199,8 @@ class DepthCuboidEstimator:
         self.top_band_m = top_band_m
         self.footprint_cell_m = footprint_cell_m
         self.min_edge_m = min_edge_m
+        self.max_cylinder_radius_m = max_cylinder_radius_m
+        self.cylinder_preference = cylinder_preference
         self.frame_id = frame_id
 
     def support_plane(self, frame: RGBDFrame, detection: Detection) -> SupportPlane | None:
@@ -212,9 +242,7 @@ class DepthCuboidEstimator:
             return None
         pts, h, uv = pts[own], h[own], uv[own]
 
-        top_ref = float(np.percentile(h, 98.0))
-        top = h > top_ref - 2 * self.top_band_m
-        height = float(np.median(h[top]))
+        height = self._height(h)
         top = np.abs(h - height) < self.top_band_m
         side = h < height - self.top_band_m
 
@@ -223,25 +251,109 @@ class DepthCuboidEstimator:
         (_, _), (_, _), ang_deg = cv2.minAreaRect(seed_pts.astype(np.float32))
         angle = math.radians(ang_deg)
         for _ in range(2):
-            angle, lo_hi, n_side = self._sides(uv, top, side, angle)
+            angle, lo_hi, n_side, faces = self._sides(uv, top, side, angle)
+        # The sides must be placed at the yaw that is reported (the centre is rotated by it).
+        _, lo_hi, n_side, faces = self._sides(uv, top, side, angle)
         (a0, a1), (b0, b1) = lo_hi
-        if min(a1 - a0, b1 - b0, height) < self.min_edge_m:
+        info = {"n_points": int(len(h)), "n_side_points": n_side, "primitive": "box"}
+        cyl = self._cylinder(uv[side]) if side.sum() >= self.min_points // 2 else None
+        if cyl is not None:
+            box_res = _rectangle_residual_m(uv[side], angle, lo_hi, faces)
+            info.update(box_residual_m=box_res, cylinder_residual_m=cyl[3])
+            if cyl[3] < self.cylinder_preference * box_res:
+                centre_uv, dims_ab, angle = cyl[0], cyl[1], cyl[2]
+                info["primitive"] = "cylinder"
+        if info["primitive"] == "box":
+            if min(a1 - a0, b1 - b0, height) < self.min_edge_m:
+                return None
+            ca, sa = math.cos(angle), math.sin(angle)
+            ac, bc = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
+            centre_uv, dims_ab = (ca * ac - sa * bc, sa * ac + ca * bc), (a1 - a0, b1 - b0)
+        if min(*dims_ab, height) < self.min_edge_m:
             return None
-        ca, sa = math.cos(angle), math.sin(angle)
-        ac, bc = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
-        centre_uv = (ca * ac - sa * bc, sa * ac + ca * bc)
         return make_cuboid(
             detection.label,
             plane,
             centre_uv,
-            (a1 - a0, b1 - b0),
+            dims_ab,
             angle,
             height,
             self.frame_id,
             frame.stamp_s,
             self.method,
-            {"n_points": int(len(h)), "n_side_points": n_side},
+            info,
         )
+
+    def _height(self, h: np.ndarray) -> float:
+        """Top of the object above the plane, metres.
+
+        Side-face points are spread evenly in height (image rows) up to the top, so without a
+        visible top face the top is the upper end of that distribution, taken as its 99.5th
+        percentile (the D4xx noise on a height is about 1 mm here; flying pixels at the top edge
+        fall behind it, i.e. lower). A visible top face is a spike of points at the top, whose
+        median is then the height: a narrow band (``top_band_m`` / 3) is moved to the median of
+        the points inside it, and kept when it holds more points than an even spread would put
+        there.
+        """
+        hi = float(np.percentile(h, 99.5))
+        lo = float(np.percentile(h, 0.5))
+        band = self.top_band_m / 3
+        top = hi
+        for _ in range(3):
+            near = np.abs(h - top) < band
+            if near.sum() < 10:
+                return hi
+            top = float(np.median(h[near]))
+        expected = len(h) * (2 * band) / max(hi - lo, band)
+        return top if (np.abs(h - top) < band).sum() > 2.0 * expected else hi
+
+    def _cylinder(self, side_uv: np.ndarray):
+        """A vertical cylinder fitted to the side-face points (plane coordinates), or None.
+
+        The footprint of a vertical cylinder's side is a circle: its centre and radius come from a
+        robust geometric fit (scipy ``least_squares``, soft-L1 loss, so flying pixels at the
+        silhouette weigh little) to the visible arc, which places the hidden half by the
+        object's symmetry. The two horizontal extents are measured separately, so that their
+        spreads stay two independent measurements: along the view it is the fitted diameter;
+        across the view it is the silhouette's chord (the side points are spread evenly across
+        the image, :func:`_extent`).
+
+        Returns:
+            (centre uv, (across, along) extents, direction of 'across' in the plane basis,
+            median absolute radial residual) in metres and radians, or None when the fit fails.
+        """
+        # Flying pixels far from the object (sparse specks the footprint labelling keeps) would
+        # pull the algebraic start: keep the points near the footprint's median.
+        off = np.linalg.norm(side_uv - np.median(side_uv, axis=0), axis=1)
+        side_uv = side_uv[off < 4 * float(np.median(off)) + 1e-3]
+        if len(side_uv) < 20:
+            return None
+        pts = side_uv[:: max(1, len(side_uv) // 600)].astype(np.float64)  # 600 points fix a circle well
+        # Algebraic (Kasa) fit as the start: x^2 + y^2 = 2 a x + 2 b y + c.
+        A = np.column_stack([2 * pts, np.ones(len(pts))])
+        sol, *_ = np.linalg.lstsq(A, (pts**2).sum(axis=1), rcond=None)
+        c0 = sol[:2]
+        r0 = math.sqrt(max(float(sol[2] + c0 @ c0), 1e-8))
+        if not math.isfinite(r0) or r0 > self.max_cylinder_radius_m:
+            return None
+
+        def resid(p):
+            return np.hypot(pts[:, 0] - p[0], pts[:, 1] - p[1]) - p[2]
+
+        fit = least_squares(resid, [c0[0], c0[1], r0], loss="soft_l1", f_scale=0.004, max_nfev=50)
+        cx, cy, r = fit.x
+        if not (self.min_edge_m / 2 < r < self.max_cylinder_radius_m):
+            return None
+        centre = np.array([cx, cy])
+        dist = float(np.linalg.norm(centre))
+        if dist < 1e-6:
+            return None
+        view = centre / dist  # the camera projects to the plane origin: camera -> object
+        across = np.array([-view[1], view[0]])
+        lo, hi = _extent(side_uv @ across)
+        chord = hi - lo
+        res = float(np.median(np.abs(resid(fit.x))))
+        return (float(cx), float(cy)), (chord, 2 * float(r)), math.atan2(across[1], across[0]), res
 
     def _sides(self, uv: np.ndarray, top: np.ndarray, side: np.ndarray, angle: float):
         """Place the four footprint sides for a given yaw, then re-estimate the yaw from the
@@ -252,8 +364,11 @@ class DepthCuboidEstimator:
         src = top if top.sum() >= self.min_points // 2 else np.ones_like(top)
         ext = [_extent(a[src]), _extent(b[src])]
         tol = 0.012
+        # A face seen at a grazing angle holds a few points near an end: not enough to place it.
+        min_face = max(30, int(0.1 * side.sum()))
         best = (0, None, None)
         n_side = 0
+        faces = [[False, False], [False, False]]
         for k, coord in enumerate((a, b)):
             for end in (0, 1):
                 near = side & (np.abs(coord - ext[k][end]) < tol)
@@ -262,8 +377,9 @@ class DepthCuboidEstimator:
                 oe = ext[1 - k]
                 near &= (other > oe[0] + tol) & (other < oe[1] - tol)
                 cnt = int(near.sum())
-                if cnt >= 30:
+                if cnt >= min_face:
                     n_side += cnt
+                    faces[k][end] = True
                     lo, hi = ext[k]
                     if end == 0:
                         ext[k] = (float(np.median(coord[near])), hi)
@@ -281,7 +397,7 @@ class DepthCuboidEstimator:
             delta = (line - target + math.pi / 2) % math.pi - math.pi / 2
             if abs(delta) < math.radians(10):
                 angle += delta
-        return angle, ext, n_side
+        return angle, ext, n_side, faces
 
     def estimate(self, frame: RGBDFrame, detection: Detection, plane: SupportPlane | None = None):
         """Wire message of :meth:`fit`, or None."""

@@ -50,6 +50,8 @@ class LeafContext:
         report: the run's report sections.
         arms: robot name -> arm description (``model``, ``mount`` with x_m, y_m, z_m), for
             leaves that plan reachable grasps.
+        localisation_sd_m: robot name -> localisation error per axis (1 sd), metres, of the
+            site's ``robots.<name>.localisation_sd_m``.
     """
 
     drivers: Mapping[str, Any]
@@ -57,6 +59,7 @@ class LeafContext:
     spots: Mapping[str, Vector3] = field(default_factory=dict)
     report: RunReport = field(default_factory=RunReport)
     arms: Mapping[str, Any] = field(default_factory=dict)
+    localisation_sd_m: Mapping[str, float] = field(default_factory=dict)
 
     def driver(self, robot: str, role: str) -> Any:
         """The driver of ``robot``, checked to have ``role``.

@@ -90,6 +90,10 @@ class CuboidEstimate(Message):
     width_m: float = Field(gt=0.0, description="Shorter horizontal edge, metres.")
     height_m: float = Field(gt=0.0, description="Vertical edge, metres.")
     stamp_s: float = Field(0.0, description="Time of the estimate, seconds.")
+    centre_sd_m: float = Field(
+        0.0, ge=0.0, description="Spread of the horizontal centre per axis (one standard deviation), metres."
+    )
+    width_sd_m: float = Field(0.0, ge=0.0, description="Spread of width_m (one standard deviation), metres.")
 
     @model_validator(mode="after")
     def _canonical(self) -> CuboidEstimate:

@@ -106,6 +106,9 @@ class RobotConfig(_Strict):
     perception: PerceptionConfig = Field(
         default_factory=PerceptionConfig, description="Monitor only: detector and cuboid method."
     )
+    localisation_sd_m: float = Field(
+        0.0, ge=0, description="Localisation error of what this robot places, per axis (1 sd), metres."
+    )
     hardware: HardwareConfig | None = Field(None, description="Serial ports and camera of the real robot.")
 
 
@@ -141,6 +144,9 @@ class Site(_Strict):
 
     def arms(self) -> dict[str, ArmConfig]:
         return {name: r.arm for name, r in self.robots.items() if r.arm is not None}
+
+    def localisation_sd_m(self) -> dict[str, float]:
+        return {name: r.localisation_sd_m for name, r in self.robots.items()}
 
     def spots(self) -> dict[str, Vector3]:
         return {n: Vector3(frame_id=self.frame_id, **s.model_dump()) for n, s in self.placement_spots.items()}

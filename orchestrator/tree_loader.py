@@ -49,5 +49,11 @@ class LoadedTree:
 
 def load_run_tree(path: str | Path, site: Site) -> LoadedTree:
     """Validate and build ``path`` for a run on ``site`` (see :func:`load_tree`)."""
-    context = LeafContext(drivers={}, roles=site.roles(), spots=site.spots(), arms=site.arms())
+    context = LeafContext(
+        drivers={},
+        roles=site.roles(),
+        spots=site.spots(),
+        arms=site.arms(),
+        localisation_sd_m=site.localisation_sd_m(),
+    )
     return LoadedTree(Path(path), load_tree(path, site, context), context)

@@ -124,6 +124,24 @@ def run_on_zenoh(
     return result
 
 
+def estimate_error(estimate: dict, truth: dict, shape: str, length_along_x: bool) -> dict[str, Any]:
+    """The shared estimate's error against the truth (estimate - truth): centre (x, y, z) and its
+    horizontal distance, dimensions (length, width, height), metres; yaw of the length edge
+    (radians, wrapped to the edge's symmetry; None for a cylinder, which has no yaw)."""
+    d = [float(e) - float(t) for e, t in zip(estimate["centre_m"], truth["centre_m"])]
+    out: dict[str, Any] = {
+        "centre_m": d,
+        "centre_horizontal_m": math.hypot(d[0], d[1]),
+        "dims_m": [float(e) - float(t) for e, t in zip(estimate["dims_m"], truth["dims_m"])],
+        "yaw_rad": None,
+    }
+    if shape == "box" and estimate.get("yaw_rad") is not None:
+        true_yaw = truth["yaw_rad"] + (0.0 if length_along_x else math.pi / 2)
+        period = math.pi / 2 if math.isclose(truth["dims_m"][0], truth["dims_m"][1]) else math.pi
+        out["yaw_rad"] = (float(estimate["yaw_rad"]) - true_yaw + period / 2) % period - period / 2
+    return out
+
+
 def add_ground_truth(result: RunResult, scene_path: Path) -> None:
     """The simulated target's true dimensions and centre, for the error plots and the note."""
     from sim_stubs.sim.scene import load_scene
@@ -137,11 +155,16 @@ def add_ground_truth(result: RunResult, scene_path: Path) -> None:
     if not same:
         return
     c, s = min(same, key=lambda cs: math.hypot(cs[1].x_m - cx, cs[1].y_m - cy))
-    result.report["ground_truth"] = {
+    dims = [max(c.length_m, c.width_m), min(c.length_m, c.width_m), c.height_m]
+    truth = {
         "object": c.name,
         "label": c.label,
-        "dims_m": [max(c.length_m, c.width_m), min(c.length_m, c.width_m), c.height_m],
+        "dims_m": dims,
         "centre_m": [s.x_m, s.y_m, s.z_m],
         "yaw_rad": s.yaw_rad,
     }
+    estimate = (result.report.get("object") or {}).get("global")
+    if estimate and estimate.get("centre_m") and estimate.get("dims_m"):
+        truth["error"] = estimate_error(estimate, truth, c.shape, c.length_m >= c.width_m)
+    result.report["ground_truth"] = truth
     write_report(result.record_dir / "report.json", result.report)

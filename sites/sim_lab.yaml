@@ -10,6 +10,9 @@ robots:
     # (0.25 m) are seen well inside the depth sensor's grazing-angle limit.
     camera_to_base: {x_m: 0.10, y_m: 0.0, z_m: 0.60, roll_rad: -1.9198622, pitch_rad: 0.0, yaw_rad: -1.5707963}
     start_pose: {x_m: 0.0, y_m: 2.7, yaw_rad: -1.5707963}
+    # The simulated monitor's localiser errs by 5 mm per axis and 5 mrad in heading (5 mm more at
+    # the 1 m view radius): an object it places is off by about 7 mm per axis. Grasps use it.
+    localisation_sd_m: 0.007
   manipulator:
     role: manipulator
     gripper_max_opening_m: 0.09

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
@@ -69,6 +71,8 @@ class GraspShortEdge(RobotLeaf):
                 max_opening_m=self.get_input("max_opening_m"),
                 margin_m=self.get_input("margin_m"),
                 standoff_m=self.get_input("standoff_m"),
+                centre_sd_m=self._centre_sd_m(obj),
+                width_sd_m=obj.width_sd_m,
             )
         except GraspRefused as exc:
             self.context.report.set("grasp", {"refused": str(exc)})
@@ -84,11 +88,18 @@ class GraspShortEdge(RobotLeaf):
                 "closing_width_m": self.plan.closing_width_m,
                 "clearance_m": self.plan.clearance_m,
                 "approach_yaw_rad": self.plan.approach_yaw_rad,
+                "straddle_prob": self.plan.straddle_prob,
                 "base_target_global": _pose_list(target),
                 "succeeded": False,
             },
         )
         self.send("moving to grasp pose", self.driver.move_base(target))
+
+    def _centre_sd_m(self, obj: CuboidEstimate) -> float:
+        # The estimate's spread and every robot's localisation error (the monitor placed the
+        # object, this robot places its gripper), independent, so in quadrature.
+        loc = self.context.localisation_sd_m.values()
+        return math.sqrt(obj.centre_sd_m**2 + sum(s * s for s in loc))
 
     def _base_target(self, obj: CuboidEstimate, base_frame: str) -> Pose:
         try:

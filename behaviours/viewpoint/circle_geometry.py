@@ -49,11 +49,17 @@ def summarise_samples(batch: ShapeSampleBatch, samples_m: np.ndarray, yaws_rad: 
         yaws_rad: their canonical yaws (heading of L1), radians.
 
     Yaw is averaged as an axial quantity (period pi): a cuboid's edge direction has no sign.
+    ``centre_sd_m`` (RMS per-axis standard deviation of the centres) and ``width_sd_m`` carry the
+    samples' per-frame spread, for grasps planned with their uncertainty.
     """
     n = len(samples_m)
     mean_yaw = 0.5 * math.atan2(float(np.mean(np.sin(2 * yaws_rad))), float(np.mean(np.cos(2 * yaws_rad))))
     cx, cy, cz = np.mean(np.asarray(batch.centres_m[:n], dtype=float), axis=0)
     length, width, height = (float(v) for v in np.mean(samples_m, axis=0))
+    # Per-frame spreads (not of the mean): what one look at this view is uncertain by.
+    centres = np.asarray(batch.centres_m[:n], dtype=float)
+    centre_sd = float(np.sqrt(np.mean(np.var(centres, axis=0)))) if n > 1 else 0.0
+    width_sd = float(np.std(np.min(np.asarray(samples_m, dtype=float)[:, :2], axis=1))) if n > 1 else 0.0
     return CuboidEstimate(
         label=batch.label,
         centre=Vector3(frame_id=batch.frame_id, x_m=float(cx), y_m=float(cy), z_m=float(cz)),
@@ -62,6 +68,8 @@ def summarise_samples(batch: ShapeSampleBatch, samples_m: np.ndarray, yaws_rad: 
         width_m=min(length, width),
         height_m=height,
         stamp_s=float(batch.stamps_s[n - 1]) if batch.stamps_s else 0.0,
+        centre_sd_m=centre_sd,
+        width_sd_m=width_sd,
     )
 
 

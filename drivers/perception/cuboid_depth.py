@@ -150,6 +150,19 @@ def _rectangle_residual_m(uv: np.ndarray, angle: float, lo_hi, faces) -> float:
     return float(np.median(d))
 
 
+def _along_ray_residual(p: np.ndarray, ray: np.ndarray, rng_m: np.ndarray) -> np.ndarray:
+    """Distance along each ray from the circle ``p`` = (cx, cy, r) to the point, metres.
+
+    Plane coordinates: the camera projects to the origin, so a point's ray projects onto the
+    line from the origin through it (unit ``ray``, the point at ``rng_m``). A ray that misses
+    the circle counts its miss distance.
+    """
+    uc = ray @ p[:2]
+    disc = uc * uc - (p[:2] @ p[:2]) + p[2] * p[2]
+    hit = uc - np.sqrt(np.maximum(disc, 0.0))
+    return np.where(disc >= 0, rng_m - hit, np.hypot(rng_m - uc, np.sqrt(np.maximum(-disc, 0.0))))
+
+
 def _extent(values: np.ndarray) -> tuple[float, float]:
     """Ends of a uniform distribution from its 2nd and 98th percentiles (noise-robust)."""
     lo, hi = np.percentile(values, (2.0, 98.0))
@@ -313,13 +326,14 @@ class DepthCuboidEstimator:
         The footprint of a vertical cylinder's side is a circle: its centre and radius come from a
         robust geometric fit (scipy ``least_squares``, soft-L1 loss, so flying pixels at the
         silhouette weigh little) to the visible arc, which places the hidden half by the
-        object's symmetry. The two horizontal extents are measured separately, so that their
-        spreads stay two independent measurements: along the view it is the fitted diameter;
-        across the view it is the silhouette's chord (the side points are spread evenly across
-        the image, :func:`_extent`).
+        object's symmetry. Each point's error is measured along its camera ray (the depth noise
+        runs along it; :func:`_along_ray_residual`). The two horizontal extents are the
+        diameters fitted to two interleaved halves of the points: two independent
+        measurements, so the samples' (L1, L2) covariance is that of a measurement.
+        Assumed: the axis is vertical and the hidden half mirrors the seen one.
 
         Returns:
-            (centre uv, (across, along) extents, direction of 'across' in the plane basis,
+            (centre uv, the two diameters, direction across the view in the plane basis,
             median absolute radial residual) in metres and radians, or None when the fit fails.
         """
         # Flying pixels far from the object (sparse specks the footprint labelling keeps) would
@@ -341,19 +355,38 @@ class DepthCuboidEstimator:
             return np.hypot(pts[:, 0] - p[0], pts[:, 1] - p[1]) - p[2]
 
         fit = least_squares(resid, [c0[0], c0[1], r0], loss="soft_l1", f_scale=0.004, max_nfev=50)
+        # The depth noise runs along the camera rays, which project onto the plane as lines from
+        # the origin: near the silhouette it is tangential, and a radial fit reads it as a smaller
+        # circle nearer the camera (-1.5 mm at 1 m). Measure each point's error along its ray.
+        rng_m = np.linalg.norm(pts, axis=1)
+        ray = pts / rng_m[:, None]
+        fit = least_squares(
+            _along_ray_residual, fit.x, args=(ray, rng_m), loss="soft_l1", f_scale=0.004, max_nfev=50
+        )
         cx, cy, r = fit.x
         if not (self.min_edge_m / 2 < r < self.max_cylinder_radius_m):
             return None
-        centre = np.array([cx, cy])
-        dist = float(np.linalg.norm(centre))
-        if dist < 1e-6:
-            return None
-        view = centre / dist  # the camera projects to the plane origin: camera -> object
-        across = np.array([-view[1], view[0]])
-        lo, hi = _extent(side_uv @ across)
-        chord = hi - lo
         res = float(np.median(np.abs(resid(fit.x))))
-        return (float(cx), float(cy)), (chord, 2 * float(r)), math.atan2(across[1], across[0]), res
+
+        # Two diameters from disjoint, interleaved halves of the points: two independent
+        # measurements of the same extent, so the spread of the (L1, L2) samples stays that of
+        # a measurement (with L1 == L2 exactly the sample covariance would be singular).
+        halves = []
+        for k in (0, 1):
+            half = least_squares(
+                _along_ray_residual,
+                fit.x,
+                args=(ray[k::2], rng_m[k::2]),
+                loss="soft_l1",
+                f_scale=0.004,
+                max_nfev=30,
+            )
+            halves.append(float(half.x[2]))
+        if not all(self.min_edge_m / 2 < h < self.max_cylinder_radius_m for h in halves):
+            return None
+        view = np.array([cx, cy]) / math.hypot(cx, cy)  # the camera projects to the plane origin
+        across = np.array([-view[1], view[0]])
+        return (float(cx), float(cy)), (2 * halves[0], 2 * halves[1]), math.atan2(across[1], across[0]), res
 
     def _sides(self, uv: np.ndarray, top: np.ndarray, side: np.ndarray, angle: float):
         """Place the four footprint sides for a given yaw, then re-estimate the yaw from the

@@ -20,7 +20,10 @@ Depth model (D435-like, all seeded):
   becomes a flying pixel between foreground and background (``flying_pixel_prob``).
 
 Colour is Lambert-shaded with a per-face tint (as in ``render_analytic``) so box edges and
-cylinder silhouettes are visible to edge detectors; it is noise-free.
+cylinder silhouettes are visible to edge detectors. With an rng, the colour sensor adds
+Gaussian noise of ``colour_noise_dn`` digital numbers per pixel and channel (a D435 colour
+sensor in room light: about 2), drawn like the depth noise from a seeded bank, so repeated
+frames of a still scene differ as a real camera's do.
 
 Frames: ``T_cam_in_world`` is the 4x4 pose of the camera's optical frame (x right, y down,
 z forward) in the scene's global frame (``T_cw`` in the ``T_ab`` convention of
@@ -148,6 +151,8 @@ class RGBDRenderer:
         noise_seed: Seed of the depth-noise bank; ``scene.seed`` when None.
         tune_malloc: Call :func:`keep_freed_memory` (process-wide; the simulation process
             renders thousands of frames).
+        colour_noise_dn: Standard deviation of the colour sensor noise, digital numbers (0..255
+            scale); applied only to noisy renders (an rng given).
     """
 
     def __init__(
@@ -156,7 +161,12 @@ class RGBDRenderer:
         intrinsics: CameraIntrinsics | None = None,
         noise_seed: int | None = None,
         tune_malloc: bool = True,
+        colour_noise_dn: float = 2.0,
     ) -> None:
+        if colour_noise_dn < 0 or not math.isfinite(colour_noise_dn):
+            raise ValueError(f"RGBDRenderer: colour_noise_dn must be >= 0, got {colour_noise_dn}")
+        self.colour_noise_dn = float(colour_noise_dn)
+        self._colour_bank: np.ndarray | None = None
         if tune_malloc:
             keep_freed_memory()
         self.scene = scene
@@ -203,7 +213,7 @@ class RGBDRenderer:
             states: Current object poses (centres, global frame); objects of the scene without a
                 state are not drawn. Held objects are drawn where their state says.
             T_cam_in_world: 4x4 pose of the colour camera's optical frame in the global frame.
-            rng: Seeded generator for the depth-noise model; a clean render when None.
+            rng: Seeded generator for the depth and colour noise; a clean render when None.
 
         Returns:
             The :class:`Render`.
@@ -220,6 +230,8 @@ class RGBDRenderer:
             T_d[:3, 3] = T[:3, 3] + T[:3, :3] @ t_dc
             z, _, cosi, _, _ = self._cast(solids, T_d)
         depth = self._depth(z, cosi, rng)
+        if rng is not None and self.colour_noise_dn > 0:
+            colour = self._colour_noise(colour, rng)
         return Render(colour=colour, depth_m=depth, ids=ids, windows=windows)
 
     # ---- geometry ---------------------------------------------------------------------------
@@ -425,6 +437,17 @@ class RGBDRenderer:
             flat[edge_idx[drop]] = 0.0
         unit = np.float32(cam.depth_unit_m)
         return (np.rint(out / unit) * unit).astype(np.float32, copy=False)
+
+    def _colour_noise(self, colour: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``colour`` plus sensor noise: a window of a seeded int16 bank of rounded normals
+        (integer arithmetic: a float pass over 1.2 M channel values would double the frame cost)."""
+        n = colour.size
+        if self._colour_bank is None or self._colour_bank.size < 2 * n:
+            g = np.random.default_rng(self._noise_seed + 1).standard_normal(max(1 << 22, 4 * n))
+            self._colour_bank = np.rint(g * self.colour_noise_dn).astype(np.int16)
+        off = int(rng.integers(0, self._colour_bank.size - n))
+        noisy = colour.astype(np.int16) + self._colour_bank[off : off + n].reshape(colour.shape)
+        return np.clip(noisy, 0, 255).astype(np.uint8)
 
     def _noise(self, shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
         """Unit normal noise: a window of a seeded bank at a random offset, random sign."""

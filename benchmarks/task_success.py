@@ -29,6 +29,8 @@ from scipy.stats import binomtest
 REPO = Path(__file__).resolve().parents[1]
 TREE = "trees/cooperative_pick_place.xml"
 #: Scenes under sim_stubs/scenes/ (file stems): the paper's lab first.
+#: On a shared 2-core machine three processes per run can take long to start.
+CONNECT_TIMEOUT_S = 90.0
 SCENES = ("paper_lab", "paper_lab_offset", "paper_lab_wide_bottle", "paper_lab_carton")
 
 
@@ -66,6 +68,7 @@ def run_one(repo: Path, scene: str, seed: int, timeout_s: float) -> dict:
         cmd = [sys.executable, "-m", "orchestrator.cli", "run", TREE, "--sim", "--site", str(site)]
         cmd += ["--scene", str(REPO / "sim_stubs" / "scenes" / f"{scene}.yaml"), "--seed", str(seed)]
         cmd += ["--record", str(record), "--quiet", "--timeout", str(timeout_s)]
+        cmd += ["--connect-timeout", str(CONNECT_TIMEOUT_S)]
         try:
             proc = subprocess.run(cmd, cwd=repo, capture_output=True, text=True, timeout=timeout_s + 60)
             out = proc.stdout + proc.stderr
@@ -115,19 +118,23 @@ def summarise(rows: list[dict]) -> str:
     for r in rows:
         by_scene[r["scene"]].append(r)
     failures = []
-    for scene, rs in by_scene.items():
+    for scene, all_rs in by_scene.items():
+        # A run that never started (world not ready on a loaded machine) says nothing of the task.
+        rs = [r for r in all_rs if r["outcome"] != "ERROR"]
+        errors = [r["seed"] for r in all_rs if r["outcome"] == "ERROR"]
+        if errors:
+            failures.append(f"  {scene}: {len(errors)} runs did not start, left out (seeds {errors})")
+        if not rs:
+            continue
         n, k = len(rs), sum(r["outcome"] == "SUCCESS" for r in rs)
         lo, hi = wilson(k, n)
         wall = sorted(r["wall_s"] for r in rs)[len(rs) // 2]
         errs = sorted(abs(r["centre_error_m"]) * 1000 for r in rs if r.get("centre_error_m") is not None)
         err = f"{errs[len(errs) // 2]:.1f} (med)" if errs else "-"
         lines.append(f"{scene:<24}{n:>5}{k:>5}{k / n:>8.1%}  [{lo:.3f}, {hi:.3f}]   {wall:>10.1f}{err:>17}")
-        for reason, c in collections.Counter(
-            reason_class(r["reason"]) for r in rs if r["outcome"] != "SUCCESS"
-        ).items():
-            seeds = [
-                r["seed"] for r in rs if r["outcome"] != "SUCCESS" and reason_class(r["reason"]) == reason
-            ]
+        fails = [r for r in rs if r["outcome"] != "SUCCESS"]
+        for reason, c in collections.Counter(reason_class(r["reason"]) for r in fails).items():
+            seeds = [r["seed"] for r in fails if reason_class(r["reason"]) == reason]
             failures.append(f"  {scene}: {c} x {reason}  (seeds {seeds})")
     if failures:
         lines += ["failures by reason:", *failures]

@@ -1,0 +1,78 @@
+"""Cuboid estimates of the whole object on frames from the simulated camera chain (renderer with
+depth and colour noise -> RealSense software device -> simulated detector -> estimator), at the
+site's monitor camera 1 m from the object: centre and width within the 3 mm target."""
+
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.accuracy import TABLE_HEIGHT_M, Case, camera_pose, measure, scene_of
+from drivers.perception.cuboid_depth import DepthCuboidEstimator
+from drivers.perception.cuboid_monocular import MonocularCuboidEstimator
+from sim_stubs.sim.camera import SimCamera, SimLabelDetector, support_plane
+
+TARGET_M = 0.003
+FRAMES = 10
+
+
+def _bias(case):
+    err = measure(case, {"depth": FRAMES})["depth"]
+    assert not np.isnan(err[:, :6]).any(), "the estimator missed a frame"  # column 6: yaw, NaN for a cylinder
+    return np.mean(err, axis=0)  # L, W, H, centre along, across, z, yaw
+
+
+def test_depth_estimate_of_the_bottle_at_1m_is_unbiased_in_centre_and_width():
+    bias = _bias(Case("cylinder", (0.06, 0.06, 0.205), 1.0, 0.0, 0.0))
+    assert abs(bias[1]) <= TARGET_M, f"width bias {bias[1] * 1000:.1f} mm"
+    assert math.hypot(bias[3], bias[4]) <= TARGET_M, f"centre bias {bias[3:5] * 1000} mm"
+    assert abs(bias[5]) <= TARGET_M
+
+
+def test_depth_estimate_of_a_yawed_box_at_1m_is_unbiased_in_centre_and_width():
+    bias = _bias(Case("box", (0.07, 0.05, 0.20), 1.0, 0.6, 0.0))
+    assert abs(bias[1]) <= TARGET_M, f"width bias {bias[1] * 1000:.1f} mm"
+    assert math.hypot(bias[3], bias[4]) <= TARGET_M, f"centre bias {bias[3:5] * 1000} mm"
+    assert abs(bias[5]) <= TARGET_M
+
+
+def _frames(case, n):
+    scene = scene_of(case, seed=3)
+    states, T = scene.initial_states(), camera_pose(case)
+    clock = {"t": 0.0}
+
+    def snapshot():
+        clock["t"] += 1 / 30
+        return states, T, clock["t"]
+
+    with SimCamera(scene, snapshot) as cam:
+        det = SimLabelDetector(cam)
+        out = []
+        for _ in range(n):
+            f = cam.read()
+            out.append((f, det.detect(f, "target")[0]))
+    return out, support_plane(T, TABLE_HEIGHT_M)
+
+
+@pytest.mark.parametrize(
+    "case, primitive",
+    [
+        (Case("cylinder", (0.06, 0.06, 0.205), 1.0, 0.0, 0.0), "cylinder"),
+        (Case("cylinder", (0.08, 0.08, 0.09), 1.3, 0.0, 2.0), "cylinder"),
+        (Case("box", (0.08, 0.07, 0.125), 1.0, 0.0, 0.0), "box"),
+        (Case("box", (0.07, 0.05, 0.20), 1.0, 0.6, 0.0), "box"),
+    ],
+)
+def test_the_data_decide_between_box_and_cylinder(case, primitive):
+    frames, plane = _frames(case, 5)
+    est = DepthCuboidEstimator(plane=plane)
+    assert [est.fit(f, d).info["primitive"] for f, d in frames] == [primitive] * 5
+
+
+def test_monocular_estimates_of_repeated_frames_differ_with_colour_noise():
+    frames, plane = _frames(Case("box", (0.08, 0.07, 0.125), 1.0, 0.3, 0.0), 6)
+    mono = MonocularCuboidEstimator(plane)
+    ests = [mono.estimate(f, d) for f, d in frames]
+    assert all(e is not None for e in ests)
+    dims = {(e.length_m, e.width_m, e.height_m, e.centre.x_m) for e in ests}
+    assert len(dims) > 1

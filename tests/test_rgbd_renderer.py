@@ -219,3 +219,16 @@ def test_silhouettes_get_dropouts_and_flying_pixels():
         )
     )
     assert (np.abs(noisy[inner] - clean.depth_m[inner]) < 0.02).mean() > 0.99
+
+
+def test_colour_has_seeded_sensor_noise_of_the_configured_spread():
+    scene, r, T = _floor_view(1.0)
+    clean = r.render([], T).colour.astype(float)
+    a = r.render([], T, np.random.default_rng(1)).colour
+    b = r.render([], T, np.random.default_rng(1)).colour
+    c = r.render([], T, np.random.default_rng(2)).colour
+    np.testing.assert_array_equal(a, b)
+    assert np.mean(a != c) > 0.5
+    assert np.std(a - clean) == pytest.approx(r.colour_noise_dn, rel=0.1)
+    quiet = RGBDRenderer(scene, colour_noise_dn=0.0)
+    np.testing.assert_array_equal(quiet.render([], T, np.random.default_rng(1)).colour, clean)

@@ -267,6 +267,13 @@ class DepthCuboidEstimator:
             angle, lo_hi, n_side, faces = self._sides(uv, top, side, angle)
         # The sides must be placed at the yaw that is reported (the centre is rotated by it).
         _, lo_hi, n_side, faces = self._sides(uv, top, side, angle)
+        # Ends not placed by a face's points are silhouettes, which the sensor samples at pixel
+        # centres and whose outermost pixels it often drops: half a pixel short on average.
+        half_px = 0.5 * float(np.median(pts[:, 2])) / frame.intrinsics.fx_px
+        lo_hi = [
+            (lo - (0.0 if faces[k][0] else half_px), hi + (0.0 if faces[k][1] else half_px))
+            for k, (lo, hi) in enumerate(lo_hi)
+        ]
         (a0, a1), (b0, b1) = lo_hi
         info = {"n_points": int(len(h)), "n_side_points": n_side, "primitive": "box"}
         cyl = self._cylinder(uv[side]) if side.sum() >= self.min_points // 2 else None

@@ -150,6 +150,27 @@ def _rectangle_residual_m(uv: np.ndarray, angle: float, lo_hi, faces) -> float:
     return float(np.median(d))
 
 
+def _yaw_of_faces(side_uv: np.ndarray, step_rad: float = math.radians(2.0)) -> float:
+    """Yaw (plane basis, radians, in [0, pi/2)) at which the side points lie best on two
+    perpendicular lines through the ends of their extents (the two faces a box can show).
+
+    A grid search (numpy, every 2 degrees) because the first yaw of the rectangle fit comes
+    from a hull and can be far off when a box is seen corner-on from afar.
+    """
+    pts = side_uv[:: max(1, len(side_uv) // 800)]
+    th = np.arange(0.0, math.pi / 2, step_rad)
+    c, s = np.cos(th), np.sin(th)
+    a = pts[:, :1] * c + pts[:, 1:] * s  # (n, k)
+    b = -pts[:, :1] * s + pts[:, 1:] * c
+    a_ends = np.percentile(a, (2.0, 98.0), axis=0)
+    b_ends = np.percentile(b, (2.0, 98.0), axis=0)
+    res = np.full(len(th), np.inf)
+    for ea in a_ends:
+        for eb in b_ends:
+            res = np.minimum(res, np.median(np.minimum(np.abs(a - ea), np.abs(b - eb)), axis=0))
+    return float(th[int(np.argmin(res))])
+
+
 def _along_ray_residual(p: np.ndarray, ray: np.ndarray, rng_m: np.ndarray) -> np.ndarray:
     """Distance along each ray from the circle ``p`` = (cx, cy, r) to the point, metres.
 
@@ -259,26 +280,28 @@ class DepthCuboidEstimator:
         top = np.abs(h - height) < self.top_band_m
         side = h < height - self.top_band_m
 
-        # Initial yaw from the top face alone: side-face points smear the hull along the view.
-        seed_pts = uv[top] if top.sum() >= self.min_points // 2 else uv
-        (_, _), (_, _), ang_deg = cv2.minAreaRect(seed_pts.astype(np.float32))
-        angle = math.radians(ang_deg)
-        for _ in range(2):
-            angle, lo_hi, n_side, faces = self._sides(uv, top, side, angle)
-        # The sides must be placed at the yaw that is reported (the centre is rotated by it).
-        _, lo_hi, n_side, faces = self._sides(uv, top, side, angle)
-        # Ends not placed by a face's points are silhouettes, which the sensor samples at pixel
-        # centres and whose outermost pixels it often drops: half a pixel short on average.
+        # Initial yaws: the top face alone (side-face points smear the hull along the view), and
+        # all points (a sparse top face, seen far and corner-on, can give a poor first yaw); the
+        # rectangle whose seen faces fit the side points best is kept.
+        seeds = [uv]
+        if top.sum() >= self.min_points // 2:
+            seeds.insert(0, uv[top])
+        yaws = [math.radians(cv2.minAreaRect(p.astype(np.float32))[2]) for p in seeds]
+        if side.sum() >= self.min_points // 2:
+            yaws.append(_yaw_of_faces(uv[side]))
         half_px = 0.5 * float(np.median(pts[:, 2])) / frame.intrinsics.fx_px
-        lo_hi = [
-            (lo - (0.0 if faces[k][0] else half_px), hi + (0.0 if faces[k][1] else half_px))
-            for k, (lo, hi) in enumerate(lo_hi)
-        ]
+        best = None
+        for yaw0 in yaws:
+            angle, lo_hi, faces = self._rectangle(uv, top, side, yaw0, half_px)
+            res = _rectangle_residual_m(uv[side], angle, lo_hi, faces) if side.any() else 0.0
+            if best is None or res < best[0]:
+                best = (res, angle, lo_hi, faces)
+        box_res, angle, lo_hi, faces = best
+        n_side = int(sum(faces[k][e] for k in (0, 1) for e in (0, 1)))
         (a0, a1), (b0, b1) = lo_hi
-        info = {"n_points": int(len(h)), "n_side_points": n_side, "primitive": "box"}
+        info = {"n_points": int(len(h)), "n_side_faces": n_side, "primitive": "box"}
         cyl = self._cylinder(uv[side]) if side.sum() >= self.min_points // 2 else None
         if cyl is not None:
-            box_res = _rectangle_residual_m(uv[side], angle, lo_hi, faces)
             info.update(box_residual_m=box_res, cylinder_residual_m=cyl[3])
             if cyl[3] < self.cylinder_preference * box_res:
                 centre_uv, dims_ab, angle = cyl[0], cyl[1], cyl[2]
@@ -394,6 +417,20 @@ class DepthCuboidEstimator:
         view = np.array([cx, cy]) / math.hypot(cx, cy)  # the camera projects to the plane origin
         across = np.array([-view[1], view[0]])
         return (float(cx), float(cy)), (2 * halves[0], 2 * halves[1]), math.atan2(across[1], across[0]), res
+
+    def _rectangle(self, uv, top, side, angle, half_px):
+        """Footprint rectangle from an initial yaw: (yaw, side ends, faces seen), radians/metres."""
+        for _ in range(2):
+            angle, lo_hi, _, faces = self._sides(uv, top, side, angle)
+        # The sides must be placed at the yaw that is reported (the centre is rotated by it).
+        _, lo_hi, _, faces = self._sides(uv, top, side, angle)
+        # Ends not placed by a face's points are silhouettes, which the sensor samples at pixel
+        # centres and whose outermost pixels it often drops: half a pixel short on average.
+        lo_hi = [
+            (lo - (0.0 if faces[k][0] else half_px), hi + (0.0 if faces[k][1] else half_px))
+            for k, (lo, hi) in enumerate(lo_hi)
+        ]
+        return angle, lo_hi, faces
 
     def _sides(self, uv: np.ndarray, top: np.ndarray, side: np.ndarray, angle: float):
         """Place the four footprint sides for a given yaw, then re-estimate the yaw from the

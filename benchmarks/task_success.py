@@ -97,6 +97,13 @@ def run_one(repo: Path, scene: str, seed: int, timeout_s: float) -> dict:
         if err:
             row["centre_error_m"] = err.get("centre_horizontal_m")
             row["width_error_m"] = err.get("dims_m", [None, None])[1]
+            row["error"] = err
+        est = (report.get("object") or {}).get("global")
+        if est:
+            row["estimate_dims_m"] = est.get("dims_m")
+        grasp = report.get("grasp") or {}
+        if "straddle_prob" in grasp:
+            row["straddle_prob"] = grasp["straddle_prob"]
         return row
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

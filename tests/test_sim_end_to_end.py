@@ -62,6 +62,16 @@ def test_report_names_seed_scene_and_detector_and_has_ground_truth(seed0):
     assert report["ground_truth"]["dims_m"] == [0.06, 0.06, 0.205]
 
 
+def test_report_gives_the_estimate_error_against_the_ground_truth(seed0):
+    _, report, _ = seed0
+    truth, est = report["ground_truth"], report["object"]["global"]
+    err = truth["error"]
+    assert err["centre_m"] == pytest.approx([e - t for e, t in zip(est["centre_m"], truth["centre_m"])])
+    assert err["dims_m"] == pytest.approx([e - t for e, t in zip(est["dims_m"], truth["dims_m"])])
+    assert err["centre_horizontal_m"] == pytest.approx(math.hypot(*err["centre_m"][:2]))
+    assert err["yaw_rad"] is None  # the bottle is a cylinder: no yaw to be wrong about
+
+
 def test_d_of_each_view_comes_from_perception_on_rendered_frames(seed0):
     _, report, _ = seed0
     for v in report["viewpoints"]:

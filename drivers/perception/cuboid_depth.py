@@ -206,6 +206,9 @@ class DepthCuboidEstimator:
         min_edge_m: Shortest edge of a fit, metres; a shorter one is degenerate (seen when
             a nearer, taller object hides the box: its side faces' extents cross) and the frame
             is a miss rather than an invalid estimate.
+        max_cylinder_radius_m: Largest cylinder radius considered, metres.
+        cylinder_preference: The cylinder is chosen when its median residual is below this
+            share of the box's (the box, with more freedom, wins ties).
         frame_id: Frame name of the outputs.
     """
 

@@ -50,7 +50,8 @@ class Case:
         d = "x".join(f"{v * 100:g}" for v in self.dims_m)
         yaw = f" yaw {math.degrees(self.yaw_rad):.0f}" if self.shape == "box" else ""
         occ = " occluded" if self.clutter else ""
-        return f"{self.shape} {d} cm @{self.distance_m:.1f} m view {math.degrees(self.bearing_rad):.0f}{yaw}{occ}"
+        view = math.degrees(self.bearing_rad)
+        return f"{self.shape} {d} cm @{self.distance_m:.1f} m view {view:.0f}{yaw}{occ}"
 
 
 def scene_of(case: Case, seed: int) -> Scene:

@@ -1,4 +1,5 @@
-"""The whole task in the embedded simulation: world and agents as processes, real Zenoh, perception on renders."""
+"""The whole task in the embedded simulation: world and agents as processes, real Zenoh, perception
+on renders."""
 
 import json
 import math

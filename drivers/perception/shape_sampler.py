@@ -99,7 +99,8 @@ class ShapeSampler:
             self.misses += 1
             if self.misses > self.max_misses:
                 raise RuntimeError(
-                    f"shape sampling of {self.label!r}: {self.misses} frames without a cuboid ({self.progress})"
+                    f"shape sampling of {self.label!r}: {self.misses} frames without a cuboid "
+                    f"({self.progress})"
                 )
             return None
         self._last_box = np.array([(det.box.x1_px + det.box.x2_px) / 2, (det.box.y1_px + det.box.y2_px) / 2])

@@ -17,6 +17,11 @@ What the benchmark measured (seed 0, 12 views, 200 samples a view), and so what 
 * With the default 5 mm / 5 mrad localisation error (40 trials each): 36/40 vs 0/40, 0.92 vs
   1.90 cm.
 
+Since issue 13 (the depth fit estimates the whole object; grasps are planned with the
+samples' spread) the same 4-trial run gives: high-D view 4/4, centre error 0.12 cm; low-D view
+0/4, every grasp refused as unlikely to straddle the box (its estimate is no longer much too
+narrow: 5.98 cm of 7, yaw 1.3 deg off, centre 0.53 cm off, but its samples spread widely).
+
 So the paper's result reproduces here, by occlusion in this scene. Its size does not: the
 paper's low-D centre error was 5.7 cm, ours 1.7 cm; and among the views D does not rank the
 centre error (Spearman -0.13, p 0.68 over the profile), it ranks the yaw error (-0.79, p < 0.01).
@@ -64,7 +69,9 @@ def test_grasps_from_the_highest_d_view_succeed_and_from_the_lowest_d_view_miss_
         s_low.mean_horizontal_err_m,
     )
 
-    # Why: the occluded view's estimate is too narrow; the face-on view's is within 1 cm per edge.
+    # Why: the face-on view's estimate is within 1 cm per edge; the occluded view's samples spread
+    # so widely (D ~0.1 cm^-6) that every grasp planned from them is refused as unlikely to
+    # straddle the box, rather than tried and missed (issue 13).
     truth = np.array([lab.truth.length_m, lab.truth.width_m, lab.truth.height_m])
     assert np.all(np.abs(s_high.dims_m - truth) < 0.01), s_high.dims_m
-    assert s_low.dims_m[1] < truth[1] - 0.015, s_low.dims_m
+    assert list(s_low.reasons) and all("unlikely to straddle" in k for k in s_low.reasons), s_low.reasons

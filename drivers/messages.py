@@ -124,6 +124,20 @@ class CuboidEstimate(Message):
     width_m: Extent = Field(description="Shorter horizontal edge, metres.")
     height_m: Extent = Field(description="Vertical edge, metres.")
     stamp_s: Stamp = Field(0.0, description="Time of the estimate, seconds.")
+    centre_sd_m: float = Field(
+        0.0,
+        ge=0.0,
+        le=10.0,
+        allow_inf_nan=False,
+        description="Spread of the horizontal centre per axis (one standard deviation), metres.",
+    )
+    width_sd_m: float = Field(
+        0.0,
+        ge=0.0,
+        le=10.0,
+        allow_inf_nan=False,
+        description="Spread of width_m (one standard deviation), metres.",
+    )
 
     @model_validator(mode="after")
     def _canonical(self) -> CuboidEstimate:

@@ -1,6 +1,17 @@
 """Monte Carlo benchmark: samples to a view decision, and views visited per search.
 
-Run: python benchmarks/viewpoint_decisions.py [--trials N] [--seed S]
+Run: python benchmarks/viewpoint_decisions.py [--trials N] [--seed S] [--production-trials M]
+     [--only production]
+
+Part 0 (production): the tree's own policy, read from trees/cooperative_pick_place.xml's
+SweepViewpoints attributes and run through ``assess_view`` exactly as the sweep calls it, on
+i.i.d. Gaussian frames, AR(1) frames (rho 0.5 and 0.9), multivariate t (5 dof) and 2 % of
+frames with L1/L2 swapped, at true D / threshold 1/sqrt(2), 1/2, 2, sqrt(2) (sqrt(2) and
+1/sqrt(2) are the indifference boundaries of the tree's indifference 1.414): wrong-side rate,
+undecided rate, mean and 90th-percentile samples, coverage of the reported 95 % interval.
+"True D" is what the policy's estimator converges to (for a robust covariance on t samples,
+the D of the core, see ``behaviours.viewpoint.assessment``; the header prints its ratio to
+the covariance's D); calibration uses the same estimator.
 
 Part 1, for true D / threshold in {1/10, 1/5, 1/2, 2, 5, 10}: mean and 95th-percentile
 samples to a decision, error rate (wrong side) and undecided rate, for
@@ -19,16 +30,21 @@ the cuboid symmetry, each view decided by seq-iz; fallback to the best lower bou
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import math
 import os
 import sys
 import time
 from multiprocessing import Pool
+from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from behaviours.viewpoint.assessment import ViewPolicy, assess_view  # noqa: E402
+from behaviours.viewpoint.optimality import criteria_from_samples  # noqa: E402
 from behaviours.viewpoint.search_plan import (  # noqa: E402
     ViewRecord,
     best_view,
@@ -37,6 +53,7 @@ from behaviours.viewpoint.search_plan import (  # noqa: E402
     plan_view_angles,
 )
 from behaviours.viewpoint.stopping_rule import Decision, SequentialDRule  # noqa: E402
+from orchestrator.calibrate import DEFAULT_POLICY_TREE, tree_policy  # noqa: E402
 
 SD_M = np.array([0.002, 0.0015, 0.001])
 CORR = np.array([[1.0, 0.3, 0.1], [0.3, 1.0, 0.2], [0.1, 0.2, 1.0]])
@@ -187,15 +204,135 @@ def search_table(trials: int, seed: int, pool: Pool, step_deg: float = 10.0, rad
         )
 
 
+# -- Part 0: the tree's own policy on camera-like streams ---------------------------------------
+STREAMS = ("iid", "ar0.5", "ar0.9", "t5", "flip2%")
+PROD_RATIOS = (1.0 / math.sqrt(2.0), 0.5, 2.0, math.sqrt(2.0))
+YAW_RAD = 0.3
+
+
+def draw_stream(rng: np.random.Generator, kind: str, n: int = CAP) -> tuple[np.ndarray, np.ndarray]:
+    """n frames (L1, L2, L3) in metres with covariance Sigma, in capture order, and their yaws."""
+    z = rng.standard_normal((n, 3))
+    if kind.startswith("ar"):  # stationary AR(1) in every coordinate, unit marginal variance
+        rho = float(kind[2:])
+        e = z * math.sqrt(1.0 - rho * rho)
+        z = np.empty_like(e)
+        z[0] = rng.standard_normal(3)
+        for t in range(1, n):
+            z[t] = rho * z[t - 1] + e[t]
+    if kind == "t5":  # multivariate t, 5 dof, rescaled so that its covariance is Sigma
+        z *= np.sqrt((5.0 - 2.0) / rng.chisquare(5.0, size=(n, 1)))
+    x = MEAN_M + z @ CHOL.T
+    if kind == "flip2%":  # L1/L2 swapped with the yaw unchanged: canonical order cannot undo it
+        idx = rng.random(n) < 0.02
+        x[idx] = x[idx][:, [1, 0, 2]]
+    yaws = YAW_RAD + rng.normal(0.0, 0.01, n)
+    return x, yaws
+
+
+@functools.cache
+def policy_true_d(kind: str, covariance: str) -> float:
+    """D (cm^-6) the policy's covariance estimator converges to on stream ``kind``.
+
+    For "sample" and Gaussian streams it is 1/det(Sigma); a robust estimator on t samples
+    measures a tighter core. Computed once per process from 200,000 i.i.d. draws (correlation does not
+    change the limit); flipped frames are the outliers the estimator is for, so their limit
+    is taken on clean frames.
+    """
+    base = "t5" if kind == "t5" else "iid"
+    if covariance == "sample" or base == "iid":
+        return float(TRUE_D_CM6)
+    # FastMCD at n = 200,000 takes minutes; 20,000 draws give its limit within about 3 %.
+    x, _ = draw_stream(np.random.default_rng(12345), base, 20_000 if covariance == "mcd" else 200_000)
+    return float(criteria_from_samples(x, covariance).d_optimality)
+
+
+def run_policy(policy: ViewPolicy, x: np.ndarray, yaws: np.ndarray):
+    n = 0
+    while True:
+        n += policy.next_batch(n)
+        verdict = assess_view(policy, x[:n], yaws[:n])
+        if verdict is not None:
+            return verdict
+
+
+def production_cell(task):
+    """(policy kwargs, stream, ratio, trials, seed) -> (n, wrong side, undecided, interval covers)."""
+    kwargs, kind, ratio, trials, seed = task
+    rng = np.random.default_rng(seed)
+    true_d = policy_true_d(kind, kwargs["covariance"])
+    policy = ViewPolicy(**{**kwargs, "threshold": true_d / ratio})
+    out = []
+    for _ in range(trials):
+        x, yaws = draw_stream(rng, kind)
+        v = run_policy(policy, x, yaws)
+        decided = v.decision != "undecided"
+        out.append(
+            (
+                v.n_samples,
+                decided and v.above != (ratio > 1.0),
+                not decided,
+                v.interval.ci_low <= true_d <= v.interval.ci_high,
+            )
+        )
+    return np.array(out, dtype=float)
+
+
+def production_table(trials: int, seed: int, pool: Pool, tree: Path = DEFAULT_POLICY_TREE) -> None:
+    policy, source = tree_policy(tree)
+    kwargs = {f.name: getattr(policy, f.name) for f in dataclasses.fields(policy)}
+    tasks = [
+        (kwargs, kind, ratio, trials, seed + 7919 * i + j)
+        for i, kind in enumerate(STREAMS)
+        for j, ratio in enumerate(PROD_RATIOS)
+    ]
+    t0 = time.perf_counter()
+    res = pool.map(production_cell, tasks)
+    shown = {k: v for k, v in kwargs.items() if k != "threshold"}
+    print(
+        f"\n== production policy of {source} ({trials} trials per cell, {time.perf_counter() - t0:.0f} s): "
+        f"{shown}"
+    )
+    ratios = " ".join(f"{r:>7.3g}" for r in PROD_RATIOS)
+    print(f"{'stream':8s} {'metric':10s} {ratios}    D_policy/D_cov")
+    for i, kind in enumerate(STREAMS):
+        cells = res[i * len(PROD_RATIOS) : (i + 1) * len(PROD_RATIOS)]
+        rows = {
+            "wrong": [f"{c[:, 1].mean():7.3f}" for c in cells],
+            "undecided": [f"{c[:, 2].mean():7.3f}" for c in cells],
+            "mean n": [f"{c[:, 0].mean():7.1f}" for c in cells],
+            "p90 n": [f"{np.percentile(c[:, 0], 90):7.0f}" for c in cells],
+            "ci95 cov": [f"{c[:, 3].mean():7.3f}" for c in cells],
+        }
+        for m, (metric, row) in enumerate(rows.items()):
+            ratio = policy_true_d(kind, kwargs["covariance"]) / TRUE_D_CM6 if m == 0 else None
+            tail = f"    {ratio:.3g}" if ratio is not None else ""
+            print(f"{kind:8s} {metric:10s} " + " ".join(row) + tail)
+    # Binomial 95 % upper bound of a 5 % rate with this many trials, to read the wrong-side row.
+    print(
+        f"(wrong-side target: <= 0.05 at ratios {PROD_RATIOS[0]:.3g} and {PROD_RATIOS[-1]:.3g}; "
+        f"Monte Carlo s.e. at 5 %: {math.sqrt(0.05 * 0.95 / trials):.3f})"
+    )
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=1500, help="Monte Carlo trials per cell")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--production-trials", type=int, default=400, help="trials per cell of the tree-policy table"
+    )
+    parser.add_argument(
+        "--tree", type=Path, default=DEFAULT_POLICY_TREE, help="tree whose policy part 0 runs"
+    )
+    parser.add_argument("--only", choices=("production", "all"), default="all")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     with Pool(min(2, os.cpu_count() or 1)) as pool:
-        decision_tables(args.trials, args.seed, pool)
-        search_table(args.trials, args.seed + 99, pool)
+        production_table(args.production_trials, args.seed + 5, pool, args.tree)
+        if args.only == "all":
+            decision_tables(args.trials, args.seed, pool)
+            search_table(args.trials, args.seed + 99, pool)
     print(f"\n({time.perf_counter() - t0:.0f} s)")
 
 

@@ -6,18 +6,29 @@ no view can reach), written into the run record so the record says exactly what 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import statistics
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from behaviours.viewpoint.assessment import POLICY_PORTS, ViewPolicy
+from orchestrator.errors import UserError
+
+DEFAULT_POLICY_TREE = Path(__file__).resolve().parent.parent / "trees" / "cooperative_pick_place.xml"
+# The attributes that decide how D is measured; the calibration tree copies them from the tree.
+MEASURE_PORTS = ("covariance", "canonical", "effective_n", "tails")
+
 TEMPLATE = """<?xml version="1.0"?>
-<!-- Written by `spotter calibrate`: D at views {start:g}..{end:g} deg every {step:g} deg, {n} samples each. -->
+<!-- Written by `spotter calibrate`: D at views {start:g}..{end:g} deg every {step:g} deg, {n} samples each,
+     measured with the policy of {policy_source}. -->
 <root BTCPP_format="4" main_tree_to_execute="Calibrate">
   <BehaviorTree ID="Calibrate">
     <Sequence name="calibrate">
       <DetectTarget name="find_object" robot="{monitor}" label="{label}" target="{{target}}"/>
       <SweepViewpoints name="views" robot="{monitor}" target="{{target}}" radius_m="{radius}" strategy="sweep"
                        start_deg="{start:g}" step_deg="{step:g}" span_deg="{span:g}" n_samples="{n}" decision_rule="point"
+                       {measure}
                        threshold="1e300" on_no_view="best_view" observation="{{observation}}" alpha_deg="{{alpha_deg}}"/>
     </Sequence>
   </BehaviorTree>
@@ -35,8 +46,16 @@ def write_calibration_tree(
     span_deg: float,
     n_samples: int,
     radius_m: float,
+    policy: ViewPolicy | None = None,
+    policy_source: str = "the defaults",
 ) -> Path:
-    """The evaluation tree for these views (``span_deg`` includes its end: 0..90 by 30 is 4 views)."""
+    """The evaluation tree for these views (``span_deg`` includes its end: 0..90 by 30 is 4 views).
+
+    D is measured as ``policy`` measures it (covariance, canonical order, correlation and
+    tail corrections: :data:`MEASURE_PORTS`), so the suggested threshold means what the tree
+    that uses ``policy`` will test.
+    """
+    policy = policy or ViewPolicy()
     path.write_text(
         TEMPLATE.format(
             monitor=monitor,
@@ -47,9 +66,81 @@ def write_calibration_tree(
             span=span_deg,
             n=n_samples,
             radius=radius_m,
+            measure=" ".join(
+                f'{p}="{_xml_value(getattr(policy, POLICY_PORTS[p]))}"' for p in _leaf_ports(MEASURE_PORTS)
+            ),
+            policy_source=policy_source.replace("--", "- -"),
         )
     )
     return path
+
+
+def _leaf_ports(ports) -> list[str]:
+    # A port the leaf does not declare cannot be set in a tree either: the leaf then builds its
+    # policy with ViewPolicy's default for it, which is what calibration uses too.
+    from behaviours.leaves import LEAVES
+
+    declared = LEAVES["SweepViewpoints"].INPUT_PORTS
+    return [p for p in ports if p in declared]
+
+
+def _xml_value(value) -> str:
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def _parse_value(field: dataclasses.Field, text: str, where: str):
+    kind = type(field.default)
+    if kind is bool:
+        if text.lower() not in ("true", "false"):
+            raise UserError(where, "", f"expected true or false, got {text!r}")
+        return text.lower() == "true"
+    try:
+        return kind(text)
+    except ValueError:
+        raise UserError(where, "", f"expected a {kind.__name__}, got {text!r}") from None
+
+
+def tree_policy(tree_path: str | Path, node: str | None = None) -> tuple[ViewPolicy, str]:
+    """The ViewPolicy a tree's SweepViewpoints node decides with, and a line naming it.
+
+    Attributes the node does not set take ViewPolicy's defaults (the leaf's port defaults
+    are the same). A threshold given as a blackboard reference ("{d_threshold_cm6}") is what
+    calibration sets, so it is left at the default.
+
+    Args:
+        tree_path: BT.CPP XML tree file.
+        node: ``name`` of the SweepViewpoints node; None: the tree must have exactly one.
+
+    Raises:
+        UserError: unreadable tree, no (or more than one) such node, or a bad attribute.
+    """
+    path = Path(tree_path)
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise UserError(str(path), "", f"cannot read the tree: {exc}") from None
+    nodes = [e for e in root.iter("SweepViewpoints") if node is None or e.get("name") == node]
+    if len(nodes) != 1:
+        names = [e.get("name", "?") for e in root.iter("SweepViewpoints")]
+        want = f"a SweepViewpoints node named {node!r}" if node else "exactly one SweepViewpoints node"
+        raise UserError(str(path), "SweepViewpoints", f"expected {want}; found {names or 'none'}")
+    element = nodes[0]
+    fields = {f.name: f for f in dataclasses.fields(ViewPolicy)}
+    kwargs = {}
+    for port, field_name in POLICY_PORTS.items():
+        text = element.get(port)
+        if text is None or field_name not in fields or (text.startswith("{") and text.endswith("}")):
+            continue
+        kwargs[field_name] = _parse_value(fields[field_name], text, f"{path}: SweepViewpoints {port}")
+    policy = ViewPolicy(**kwargs)
+    if policy.problems():
+        raise UserError(str(path), "SweepViewpoints", "; ".join(policy.problems()))
+    return policy, f"{path.name} node '{element.get('name', '?')}'"
+
+
+def describe_policy(policy: ViewPolicy) -> str:
+    """How D is measured, as attributes (the part of the policy a threshold depends on)."""
+    return " ".join(f"{p}={_xml_value(getattr(policy, POLICY_PORTS[p]))}" for p in MEASURE_PORTS)
 
 
 def suggest_threshold(views: list[dict]) -> tuple[float, str]:

@@ -2,7 +2,7 @@
 <!-- The paper's task (Kameyama et al. 2025, §5.3), deciding with confidence (beyond the paper):
      - views judged by the sequential rule (exact interval of D, error rates 5 % each,
        corrected for repeated looks; indifference zone of a factor sqrt(2) around the
-       threshold), robust covariance (MCD) against yaw flips and outliers;
+       threshold), robust covariance (OGK start, reweighted) against yaw flips and outliers;
      - only the 90 degrees of distinct views of a cuboid are searched, from the nearest face
        normal or diagonal;
      - when no view is decided above the threshold, the monitor goes back to the view with
@@ -16,7 +16,7 @@
       <SweepViewpoints name="find_view" robot="monitor" target="{target}" radius_m="1.0"
                        strategy="symmetric" step_deg="10" decision_rule="sequential"
                        n_samples="1000" threshold="{d_threshold_cm6}" alpha="0.05" beta="0.05" indifference="1.414"
-                       covariance="mcd" on_no_view="best_view"
+                       covariance="robust" on_no_view="best_view"
                        observation="{observation}" alpha_deg="{alpha_deg}" threshold_met="{threshold_met}"/>
       <SharePose name="share_pose" robot="manipulator" observation="{observation}"
                  object="{object}" object_global="{object_global}"/>

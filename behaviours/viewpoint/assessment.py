@@ -10,8 +10,29 @@ Two rules, chosen by the sweep's ``decision_rule`` port:
   the cap (``n_samples``).
 
 Either way the samples are first put in canonical (L1, L2) order, and every view reports D,
-its bias-corrected value and an exact 95 % interval (with the effective sample size of
-correlated frames when ``effective_n``).
+its bias-corrected value and a 95 % interval that stays valid where the decision is made:
+
+* Correlated frames (``effective_n``, default on) and heavy tails (``tails``, default on):
+  the look's statistic of :mod:`behaviours.viewpoint.look_statistic` corrects the covariance
+  for the bias of an estimated mean under AR(1) dependence (bias-corrected lag-1 rho),
+  shrinks the pivot's n with an upper bound of rho and with the samples' kurtosis, and lets a
+  look decide only when it has >= 8 autocorrelation times of samples. The stated rates then
+  hold for stationary AR(1) streams up to rho = 0.9 and for multivariate t with 5 dof
+  (``benchmarks/viewpoint_decisions.py``, ``tests/test_decisions_*``).
+* Gross outliers (``covariance='robust'``, the tree's setting): OGK start, then exact
+  finite-n reweighting; Gaussian-consistent, so on clean data the robust D is the sample D.
+  On heavy-tailed data it is the D of the samples' core: the threshold means "D as this
+  estimator measures it", so ``spotter calibrate`` must use the same policy (it reads it
+  from the tree).
+* After a sequential stop the interval is the repeated-confidence interval of the looks
+  (``kind='repeated'``): 95 % simultaneously at every look, so also at the stopping one.
+  A fixed-n interval at a data-dependent stop covers only 86-91 % near the threshold.
+
+Why this and not a block bootstrap: the pivot with an effective n costs one covariance per
+look, is exact for i.i.d. Gaussian data, and degrades gracefully; a bootstrap at n = 15-50
+is itself unreliable and costs hundreds of covariances per look. Why not thinning to the
+decorrelation interval: at rho = 0.9 it throws away about 60 % of the information that
+the effective-n correction keeps. See ``docs/decisions.md``.
 """
 
 from __future__ import annotations
@@ -21,14 +42,32 @@ from functools import cached_property
 
 import numpy as np
 
-from behaviours.viewpoint.d_interval import DInterval, d_optimality_interval
-from behaviours.viewpoint.optimality import CM_PER_M, Criteria, criteria_from_samples
-from behaviours.viewpoint.shape_samples import canonicalise, effective_sample_size
+from behaviours.viewpoint.d_interval import DInterval, interval_from_log_det
+from behaviours.viewpoint.look_statistic import LookStatistic, look_statistic
+from behaviours.viewpoint.optimality import CM_PER_M, Criteria, criteria_from_covariance
+from behaviours.viewpoint.shape_samples import canonicalise
 from behaviours.viewpoint.stopping_rule import Decision, SequentialDRule
 
 RULES = ("point", "sequential")
 CRITERIA = ("D", "A", "E")
-COVARIANCES = ("sample", "mcd")
+COVARIANCES = ("sample", "robust", "mcd")
+INTERVAL_LEVEL = 0.95
+
+# Tree attributes of a SweepViewpoints node -> ViewPolicy fields. One table, so that the tree
+# and `spotter calibrate` build the same policy from the same attributes.
+POLICY_PORTS = {
+    "criterion": "criterion",
+    "threshold": "threshold",
+    "decision_rule": "rule",
+    "n_samples": "n_samples",
+    "alpha": "alpha",
+    "beta": "beta",
+    "indifference": "indifference",
+    "covariance": "covariance",
+    "canonical": "canonical",
+    "effective_n": "effective_n",
+    "tails": "tails",
+}
 
 
 @dataclass(frozen=True)
@@ -44,9 +83,13 @@ class ViewPolicy:
         beta: sequential: bound on deciding "below" when D is above it.
         indifference: sequential: the rates hold for D <= threshold / indifference and
             D >= threshold * indifference; 1 holds them at the threshold itself.
-        covariance: 'sample' or 'mcd'.
+        covariance: 'sample', 'robust' (OGK start, fast; the tree's) or 'mcd' (FastMCD start,
+            30-250 ms per look; kept for old trees).
         canonical: fold yaws into 90 deg and swap L1/L2 to match before statistics.
-        effective_n: use the effective sample size of correlated frames in the interval.
+        effective_n: correct interval and decision for correlated consecutive frames
+            (see the module docstring); False assumes independent frames.
+        tails: widen interval and decision for heavy tails via the samples' kurtosis; False
+            assumes Gaussian tails.
     """
 
     criterion: str = "D"
@@ -59,6 +102,7 @@ class ViewPolicy:
     covariance: str = "sample"
     canonical: bool = True
     effective_n: bool = True
+    tails: bool = True
 
     def problems(self) -> list[str]:
         """What is wrong with this policy (empty when it is usable)."""
@@ -83,6 +127,8 @@ class ViewPolicy:
             covariance=self.covariance,
             use_effective_n=self.effective_n,
             indifference=self.indifference,
+            tails=self.tails,
+            spending="exact",
         )
 
     def next_batch(self, n_so_far: int) -> int:
@@ -98,11 +144,16 @@ class ViewAssessment:
 
     Attributes:
         decision: 'above', 'below' or 'undecided'.
-        criteria: D, A, E of the samples used (cm units).
-        interval: exact 95 % interval and bias-corrected estimate of D (cm^-6).
+        criteria: D, A, E of the samples used (cm units), by the policy's covariance
+            (corrected for correlated frames when ``effective_n``).
+        interval: 95 % interval and bias-corrected estimate of D (cm^-6), valid for the rule
+            that decided: repeated-confidence (``kind='repeated'``) after a sequential stop,
+            fixed-n for the point rule; both with the effective n of correlated, heavy-tailed
+            samples.
         n_samples: samples used.
         samples_m: the canonical samples used, (n, 3), metres.
         yaws_rad: their canonical yaws, radians.
+        statistic: what the deciding look tested: effective n, autocorrelation, kurtosis.
     """
 
     decision: str
@@ -111,14 +162,40 @@ class ViewAssessment:
     n_samples: int
     samples_m: np.ndarray
     yaws_rad: np.ndarray
+    statistic: LookStatistic | None = None
 
     @property
     def above(self) -> bool:
         return self.decision == "above"
 
+    def record(self) -> dict:
+        """The statistics of this verdict as plain JSON-able values (for report.json)."""
+        ci, st = self.interval, self.statistic
+        out = {
+            "ci95": [ci.ci_low, ci.ci_high],
+            "ci95_kind": ci.kind,
+            "ci95_looks": ci.looks,
+            "n_eff": ci.n_eff,
+            "d_bias_corrected": ci.d_bias_corrected,
+        }
+        if st is not None:
+            out.update(
+                {
+                    "n_kept": st.n_used,
+                    "autocorrelation": st.rho,
+                    "autocorrelation_upper": st.rho_upper,
+                    "kurtosis_kappa": st.kappa,
+                }
+            )
+        return out
+
 
 def assess_view(policy: ViewPolicy, samples_m: np.ndarray, yaws_rad: np.ndarray) -> ViewAssessment | None:
     """Judge the samples collected so far at one view; None means "collect more".
+
+    Cost: one covariance (plus, for 'robust', an OGK start: about 5 ms at n = 1000) per call;
+    'mcd' costs a FastMCD fit (30-250 ms, more under load). Run it off the tick thread
+    (:class:`behaviours.viewpoint.assessment_worker.AssessmentWorker`).
 
     Args:
         policy: the rule and its parameters.
@@ -134,19 +211,20 @@ def assess_view(policy: ViewPolicy, samples_m: np.ndarray, yaws_rad: np.ndarray)
         return None
     if policy.canonical:
         x, yaws = canonicalise(x, yaws)
+    looks = 1
     if policy.rule == "sequential":
         look = policy.sequential.assess(x)
         if look.decision is Decision.CONTINUE:
             return None
-        decision, n = look.decision.value, look.n_used
+        decision, n, stat, looks = look.decision.value, look.n_used, look.statistic, look.looks
     else:
         decision, n = "", len(x)
+        stat = look_statistic(x, CM_PER_M, policy.covariance, policy.effective_n, policy.tails)
     x, yaws = x[:n], yaws[:n]
-    criteria = criteria_from_samples(x, policy.covariance)
-    n_eff = effective_sample_size(x) if policy.effective_n else None
-    interval = d_optimality_interval(
-        x, level=0.95, unit_scale=CM_PER_M, n_eff=n_eff, covariance=policy.covariance
+    criteria = criteria_from_covariance(stat.cov, stat.n_used)
+    interval = interval_from_log_det(
+        stat.log_det_s, stat.n_used, x.shape[1], INTERVAL_LEVEL, n_eff=stat.n_eff, looks=looks
     )
     if not decision:
         decision = "above" if criteria.value(policy.criterion) >= policy.threshold else "below"
-    return ViewAssessment(decision, criteria, interval, n, x, yaws)
+    return ViewAssessment(decision, criteria, interval, n, x, yaws, stat)

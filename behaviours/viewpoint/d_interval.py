@@ -24,6 +24,7 @@ results are cached per (n, k, probs).
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +51,10 @@ class DInterval:
         n: Number of samples used for S (for MCD: the size of the reweighted support).
         n_eff: Sample size used in the pivot (n unless an effective sample size was given).
         level: Two-sided confidence level of [ci_low, ci_high].
+        kind: "fixed-n" (valid when n was fixed in advance) or "repeated" (a repeated-
+            confidence interval: its level holds simultaneously at every look of a
+            sequential rule, so also at the look where the rule stopped).
+        looks: Looks the level is shared over (1 for "fixed-n").
     """
 
     d_point: float
@@ -60,6 +65,8 @@ class DInterval:
     n: int
     n_eff: float
     level: float
+    kind: str = "fixed-n"
+    looks: int = 1
 
 
 def _check_df(n: float, k: int) -> None:
@@ -121,6 +128,25 @@ def _quantiles_cached(n: float, k: int, probs: tuple[float, ...]) -> tuple[float
     return tuple(float(v) for v in np.interp(probs, cdf, grid))
 
 
+def pivot_cdf(t, n: float, k: int) -> np.ndarray:
+    """P(T <= t) for the pivot T at n samples of k parameters (exact up to grid error)."""
+    grid, cdf = _pivot_cdf_grid(float(n), int(k))
+    return np.interp(np.asarray(t, dtype=float), grid, cdf)
+
+
+def _grid_n(n: float, k: int) -> float:
+    """n rounded down onto a grid (steps of 0.25 below 50, then 0.5 % apart), never below k + 0.01.
+
+    Effective sample sizes are continuous, and each new n costs a convolution (about 20 ms);
+    on this grid the cache stays small. Rounding down only widens the interval (by < 0.3 %).
+    """
+    if n < 50.0:
+        g = math.floor(n * 4.0) / 4.0
+    else:
+        g = 50.0 * 1.005 ** math.floor(math.log(n / 50.0) / math.log(1.005) + 1e-9)
+    return max(g, k + 0.01) if n > k + 0.01 else n
+
+
 def log_det_pivot_quantiles(n: float, k: int, probs) -> np.ndarray:
     """Quantiles of T = log det S - log det Sigma for n Gaussian samples of k parameters.
 
@@ -140,9 +166,8 @@ def log_det_pivot_quantiles(n: float, k: int, probs) -> np.ndarray:
     p = np.asarray(probs, dtype=float)
     if np.any((p <= 0.0) | (p >= 1.0)):
         raise ValueError("probabilities must lie in (0, 1)")
-    # Round n so that repeated calls with a float effective sample size hit the cache.
     key = tuple(float(v) for v in p.ravel())
-    q = _quantiles_cached(round(float(n), 2), int(k), key)
+    q = _quantiles_cached(_grid_n(float(n), int(k)), int(k), key)
     return np.asarray(q).reshape(p.shape)
 
 
@@ -174,7 +199,13 @@ def sample_log_det(
 
 
 def interval_from_log_det(
-    log_det_s: float, n: int, k: int, level: float = 0.95, n_eff: float | None = None
+    log_det_s: float,
+    n: int,
+    k: int,
+    level: float = 0.95,
+    n_eff: float | None = None,
+    looks: int = 1,
+    tail_probability: float | None = None,
 ) -> DInterval:
     """D interval from a precomputed log det S (natural log, (unit)^2k).
 
@@ -187,14 +218,24 @@ def interval_from_log_det(
         k: Number of parameters.
         level: Two-sided confidence level in (0, 1).
         n_eff: Effective sample size for the pivot (defaults to n).
+        looks: For a sequential rule, the number of looks J of its schedule: the interval is
+            then the Bonferroni repeated-confidence interval, each tail at (1 - level) / (2 J),
+            whose coverage is at least ``level`` simultaneously at all looks, hence also at a
+            data-dependent stopping look (Jennison & Turnbull 2000, ch. 9). 1: fixed n.
+        tail_probability: Per-look tail of a repeated-confidence interval computed more
+            exactly than Bonferroni's (see
+            :func:`behaviours.viewpoint.stopping_rule.simultaneous_level`); None: Bonferroni.
 
     Returns:
         A :class:`DInterval`.
     """
     if not 0.0 < level < 1.0:
         raise ValueError("level must lie in (0, 1)")
+    if looks < 1:
+        raise ValueError("looks must be >= 1")
     m = float(n if n_eff is None else min(n_eff, n))
-    lo_q, hi_q = log_det_pivot_quantiles(m, k, ((1.0 - level) / 2.0, (1.0 + level) / 2.0))
+    tail = (1.0 - level) / (2.0 * looks) if tail_probability is None else float(tail_probability)
+    lo_q, hi_q = log_det_pivot_quantiles(m, k, (tail, 1.0 - tail))
     log_d = -log_det_s
     return DInterval(
         d_point=float(np.exp(log_d)),
@@ -205,6 +246,8 @@ def interval_from_log_det(
         n=int(n),
         n_eff=m,
         level=float(level),
+        kind="fixed-n" if looks == 1 else "repeated",
+        looks=int(looks),
     )
 
 

@@ -61,6 +61,12 @@ def criteria_from_samples(samples_m: np.ndarray, covariance: str = "sample") -> 
         ValueError: if there are not more samples than parameters.
     """
     s, n = covariance_matrix(np.asarray(samples_m, dtype=float) * CM_PER_M, covariance)
+    return criteria_from_covariance(s, n)
+
+
+def criteria_from_covariance(cov_cm2: np.ndarray, n: int) -> Criteria:
+    """D, A and E of a (k, k) covariance in cm^2 estimated from ``n`` samples (see above)."""
+    s = np.atleast_2d(np.asarray(cov_cm2, dtype=float))
     k = s.shape[0]
     sign, logdet = np.linalg.slogdet(s)
     eig_max = float(np.linalg.eigvalsh(s)[-1])

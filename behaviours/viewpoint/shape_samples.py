@@ -9,11 +9,19 @@ shape estimator may report either labelling; mixing them inflates det(S)
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy import stats
 from sklearn.covariance import MinCovDet
 
 _QUARTER = np.pi / 2.0
+# Chi-square probability beyond which a sample is an outlier. Far out (d^2 > 30.7 for k = 3):
+# the outliers meant are gross (an L1/L2 flip is tens of standard deviations away), and a far cut
+# keeps the moderate tail of heavy-tailed but genuine samples, whose spread D must include.
+ROBUST_CUTOFF = 1.0 - 1e-6
+_FIXED_CUT = False
+_MAD_TO_SD = 1.0 / stats.norm.ppf(0.75)  # Gaussian consistency of the median absolute deviation
 
 
 class DegenerateSamples(ValueError):
@@ -75,34 +83,122 @@ def canonicalise(
     return x, folded
 
 
+def ogk_start(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthogonalised Gnanadesikan-Kettenring location and scatter (Maronna & Zamar 2002).
+
+    A robust start in closed form, O(n k^2): robust scales (MAD) of the coordinates and of
+    their pairwise sums and differences give a robust correlation, whose eigenvectors give
+    directions in which robust scales and medians are taken again. Hand-written (about ten
+    lines) because neither scipy nor scikit-learn has it, and scikit-learn's FastMCD runs
+    500 random starts: 30-250 ms per fit whatever n, too slow to bound the cost of a look.
+
+    Args:
+        samples: (n, k) array, any unit.
+
+    Returns:
+        (location (k,), scatter (k, k) in the samples' unit squared), Gaussian-consistent.
+
+    Raises:
+        DegenerateSamples: half or more of the samples share a value in some coordinate.
+    """
+    x = np.asarray(samples, dtype=float)
+    k = x.shape[1]
+
+    def scale(v: np.ndarray) -> np.ndarray:  # MAD; numpy directly: scipy's wrapper costs ~1 ms a call
+        return _MAD_TO_SD * np.median(np.abs(v - np.median(v, axis=0)), axis=0)
+
+    s = scale(x)
+    if np.any(s <= 0.0):
+        raise DegenerateSamples("robust covariance: half the samples repeat one value in some coordinate")
+    y = x / s
+    u = np.eye(k)
+    for i in range(k):
+        for j in range(i + 1, k):
+            a, b = scale(y[:, i] + y[:, j]), scale(y[:, i] - y[:, j])
+            u[i, j] = u[j, i] = (a**2 - b**2) / 4.0
+    _, e = np.linalg.eigh(u)
+    z = y @ e
+    gz = scale(z)
+    if np.any(gz <= 0.0):
+        raise DegenerateSamples("robust covariance: the samples' core does not vary in some direction")
+    a = s[:, None] * e  # maps z back to x
+    return a @ np.median(z, axis=0), a @ np.diag(gz**2) @ a.T
+
+
+@functools.lru_cache(maxsize=8192)
+def _support_cuts(m: int, k: int, cutoff: float) -> tuple[float, float]:
+    """Squared-distance cuts for a kept and an excluded sample, m kept (see _refine_support)."""
+    cut_in = float(stats.beta.ppf(cutoff, k / 2.0, (m - k - 1) / 2.0)) * (m - 1) ** 2 / m
+    cut_out = float(stats.f.ppf(cutoff, k, m - k)) * k * (m * m - 1) / (m * (m - k))
+    if _FIXED_CUT:
+        c = float(stats.chi2.ppf(cutoff, k))
+        return c, c
+    return cut_in, cut_out
+
+
+def _refine_support(x: np.ndarray, keep: np.ndarray, cutoff: float, passes: int = 3) -> np.ndarray:
+    """Re-test every sample against the mean and covariance of the kept ones, a few times.
+
+    Why: the robust start is inefficient at small n, so the samples it flags include good
+    ones; judged against the (efficient) estimate of the kept samples, a good sample comes
+    back. The cuts are the exact finite-n Gaussian ones at probability ``cutoff``: a kept
+    sample's n d^2 / (n-1)^2 ~ Beta(k/2, (m-k-1)/2), an excluded one's
+    d^2 m (m-k) / (k (m^2-1)) ~ F(k, m-k), m the number kept. So on clean Gaussian data each
+    sample is dropped with probability about 1 - cutoff whatever n, and the estimate stays
+    the sample covariance's (the same D).
+    """
+    n, k = x.shape
+    for _ in range(passes):
+        m = int(np.count_nonzero(keep))
+        if m <= k + 2:
+            return keep
+        mu, s2 = x[keep].mean(axis=0), np.cov(x[keep], rowvar=False)
+        if np.linalg.slogdet(s2)[0] <= 0:
+            return keep
+        d = x - mu
+        d2 = np.einsum("ij,ij->i", d @ np.linalg.inv(s2), d)
+        cut_in, cut_out = _support_cuts(m, k, cutoff)
+        new = np.where(keep, d2 < cut_in, d2 < cut_out)
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    return keep
+
+
 def robust_covariance(
-    samples: np.ndarray, random_state: int = 0, support_fraction: float = 0.9, cutoff: float = 0.999
+    samples: np.ndarray,
+    random_state: int = 0,
+    support_fraction: float = 0.9,
+    cutoff: float = ROBUST_CUTOFF,
+    start: str = "mcd",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Robust covariance: MCD (scikit-learn) to find outliers, then the covariance of the rest.
+    """Robust covariance: a robust start to find outliers, then the covariance of the rest.
 
     Why: D is a determinant, so a few gross outliers (a mislabelled yaw, a bad
-    segmentation) dominate it: 1 % of L1/L2-swapped frames lowers D about 100x. The
-    Minimum Covariance Determinant fits the most concentrated subset and ignores the rest;
-    scikit-learn's FastMCD is well tested, so it is used rather than our own.
+    segmentation) dominate it: 1 % of L1/L2-swapped frames lowers D about 100x. A robust
+    start (``"mcd"``: scikit-learn's FastMCD, the most concentrated subset; ``"ogk"``:
+    :func:`ogk_start`, closed form and about 100x faster) flags them.
 
-    Two choices differ from sklearn's defaults, both so that the exact Wishart pivot of
-    :mod:`behaviours.viewpoint.d_interval` still applies (checked by simulation: 95 % coverage for
-    n >= 50; 86-93 % for 10 <= n < 50):
+    Our own reweighting step (a few lines) then keeps the samples whose squared Mahalanobis
+    distance under the start is below the ``cutoff`` chi-square quantile and takes their
+    plain sample covariance, divided by the exact truncation factor
+    P(chi2(k+2) < c) / P(chi2(k) < c). This makes the estimate Gaussian-consistent: on
+    Gaussian samples it estimates the same Sigma, hence the same D, as the sample covariance
+    (tested); with cutoff 0.999 almost no good sample is lost, so the result behaves like a
+    sample covariance of the kept samples and the Wishart pivot applies to them. On heavy-
+    tailed samples it estimates a smaller spread than the covariance (the tails are cut):
+    the threshold then means "D as this estimator measures it", which is why ``spotter
+    calibrate`` uses the tree's own estimator.
 
-    * ``support_fraction=0.9`` (breakdown 10 %) instead of about 0.5: shape samples carry a
-      few per cent of gross errors, not half; the 50 % estimator is biased and inefficient at
-      small n (1/2 to 1/10 of the samples' worth of information below n = 50).
-    * our own reweighting step (hand-written, a few lines): keep the samples whose squared
-      Mahalanobis distance under the MCD fit is below the ``cutoff`` chi-square quantile and
-      take their plain sample covariance, divided by the exact truncation factor
-      P(chi2(k+2) < c) / P(chi2(k) < c). With cutoff 0.999 almost no good sample is lost, so
-      the result behaves like a sample covariance of the kept samples.
+    ``support_fraction=0.9`` (FastMCD, breakdown 10 %) instead of about 0.5: shape samples
+    carry a few per cent of gross errors, not half.
 
     Args:
         samples: (n, k) array, any unit (the covariance is in that unit squared).
         random_state: Seed of FastMCD's random subsets, fixed so the result is reproducible.
         support_fraction: Fraction of samples in the MCD subset.
         cutoff: Chi-square probability beyond which a sample is an outlier.
+        start: "mcd" or "ogk".
 
     Returns:
         (covariance (k, k) in the samples' unit squared, support (n,) bool mask of the
@@ -110,14 +206,30 @@ def robust_covariance(
     """
     x = np.asarray(samples, dtype=float)
     k = x.shape[1]
-    try:
-        mcd = MinCovDet(random_state=random_state, support_fraction=support_fraction).fit(x)
-    except ValueError as exc:  # sklearn refuses a support whose covariance is zero
-        raise DegenerateSamples(f"robust covariance: {exc}") from None
     c = stats.chi2.ppf(cutoff, k)
-    keep = mcd.mahalanobis(x) < c
-    if np.count_nonzero(keep) <= k + 1:  # degenerate fit: fall back to MCD's own estimate
-        return mcd.covariance_, mcd.support_
+    if start == "ogk":
+        loc, scatter = ogk_start(x)
+        d = x - loc
+        sign, _ = np.linalg.slogdet(scatter)
+        if sign <= 0:
+            raise DegenerateSamples("robust covariance: the robust start is singular")
+        dist = np.einsum("ij,ij->i", d @ np.linalg.inv(scatter), d)
+        # OGK is consistent only asymptotically: rescale so the median distance is chi2's median.
+        dist *= stats.chi2.ppf(0.5, k) / max(float(np.median(dist)), 1e-300)
+        keep = dist < c
+        fallback = (scatter, keep)
+        keep = _refine_support(x, keep, cutoff)
+    elif start == "mcd":
+        try:
+            mcd = MinCovDet(random_state=random_state, support_fraction=support_fraction).fit(x)
+        except ValueError as exc:  # sklearn refuses a support whose covariance is zero
+            raise DegenerateSamples(f"robust covariance: {exc}") from None
+        keep = mcd.mahalanobis(x) < c
+        fallback = (mcd.covariance_, mcd.support_)
+    else:
+        raise ValueError(f"start must be 'mcd' or 'ogk', got {start!r}")
+    if np.count_nonzero(keep) <= k + 1:  # degenerate fit: fall back to the start's own estimate
+        return fallback
     shrink = stats.chi2.cdf(c, k + 2) / stats.chi2.cdf(c, k)  # variance kept by truncation
     return np.cov(x[keep], rowvar=False) / shrink, keep
 
@@ -127,8 +239,8 @@ def covariance_matrix(samples: np.ndarray, method: str = "sample") -> tuple[np.n
 
     Args:
         samples: (n, k) array with n > k, any unit (the result is in that unit squared).
-        method: "sample" (unbiased sample covariance) or "mcd" (:func:`robust_covariance`;
-            n is then the size of the reweighted support).
+        method: "sample" (unbiased sample covariance), "mcd" or "robust" (:func:`robust_covariance`
+            with a FastMCD or an OGK start; n is then the size of the reweighted support).
 
     Raises:
         ValueError: too few samples or an unknown method.
@@ -139,10 +251,10 @@ def covariance_matrix(samples: np.ndarray, method: str = "sample") -> tuple[np.n
         raise ValueError(f"need an (n, k) array with n > k, got shape {x.shape}")
     if method == "sample":
         return np.cov(x, rowvar=False), x.shape[0]
-    if method == "mcd":
-        cov, support = robust_covariance(x)
+    if method in ("mcd", "robust"):
+        cov, support = robust_covariance(x, start="mcd" if method == "mcd" else "ogk")
         return cov, int(np.count_nonzero(support))
-    raise ValueError(f"covariance must be 'sample' or 'mcd', got {method!r}")
+    raise ValueError(f"covariance must be 'sample', 'mcd' or 'robust', got {method!r}")
 
 
 def lag1_autocorrelation(series: np.ndarray) -> float:

@@ -41,10 +41,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from behaviours.viewpoint.d_interval import log_det_pivot_mean, log_det_pivot_quantiles, sample_log_det
-from behaviours.viewpoint.shape_samples import canonicalise, effective_sample_size
+from behaviours.viewpoint.d_interval import log_det_pivot_mean, log_det_pivot_quantiles
+from behaviours.viewpoint.look_statistic import LookStatistic, look_statistic
+from behaviours.viewpoint.shape_samples import canonicalise
 
-_MCD_MIN_N = 50  # below this the MCD-based interval under-covers (see shape_samples.robust_covariance)
+_MCD_MIN_N = 50  # below this the FastMCD-based interval under-covers (see shape_samples.robust_covariance)
+_ROBUST_MIN_N = (
+    15  # the OGK start with exact finite-n cuts keeps the pivot from here (tests/test_decisions_*)
+)
 
 
 class Decision(enum.Enum):
@@ -68,6 +72,10 @@ class LookResult:
         d_point: 1/det(S), cm^-6 (nan if no look yet).
         d_lower: One-sided lower bound of D at level 1 - alpha_j, cm^-6 (nan if no look).
         d_upper: One-sided upper bound of D at level 1 - beta_j, cm^-6 (nan if no look).
+        statistic: What the look tested (None if no look yet): n_eff, rho, kurtosis, and
+            whether there were enough samples for the dependence correction (an invalid look
+            decides nothing).
+        looks: Number of looks J in the schedule (their Bonferroni split is alpha / J).
     """
 
     decision: Decision
@@ -76,6 +84,8 @@ class LookResult:
     d_point: float
     d_lower: float
     d_upper: float
+    statistic: LookStatistic | None = None
+    looks: int = 0
 
 
 def geometric_looks(min_n: int, growth: float, cap: int) -> tuple[int, ...]:
@@ -92,6 +102,54 @@ def geometric_looks(min_n: int, growth: float, cap: int) -> tuple[int, ...]:
     return tuple(looks)
 
 
+SIMULATION_PATHS = 4000
+SIMULATION_SEED = 20260101
+
+
+@functools.lru_cache(maxsize=64)
+def simultaneous_level(schedule: tuple[int, ...], k: int, rate: float, lower: bool) -> float:
+    """Per-look level whose family-wise error over the looks of ``schedule`` is ``rate``.
+
+    For i.i.d. Gaussian samples the whole sequence T_j = log det S_(n_j) - log det Sigma over
+    the looks has a joint law that does not depend on Sigma (S_n = A S'_n A^T for any Sigma =
+    A A^T, with S' the covariance of standard normal samples). So one simulation, with
+    Sigma = I, gives the exact multiple-look correction for every view: with u_j = F_j(T_j)
+    (F_j the exact pivot CDF at n_j), a false ABOVE happens at some look iff min_j u_j <
+    alpha_j; alpha_j is the ``rate`` quantile of min_j u_j (max_j u_j and 1 - beta_j for
+    BELOW). Looks are strongly correlated, so this is 2-3x larger than Bonferroni's rate / J
+    and the rule needs fewer samples. The quantile is taken at a 90 % lower confidence bound
+    of the order statistic (``SIMULATION_PATHS`` paths, fixed seed: deterministic), so Monte
+    Carlo error makes it smaller, not larger. Costs about 1 s once per schedule (cached).
+
+    Args:
+        schedule: Look sizes, increasing.
+        k: Parameters (3).
+        rate: Family-wise error to spend (alpha or beta).
+        lower: True for the lower bounds (false ABOVE), False for the upper ones (false BELOW).
+
+    Returns:
+        The per-look level.
+    """
+    from behaviours.viewpoint.d_interval import pivot_cdf
+
+    rng = np.random.default_rng(SIMULATION_SEED)
+    looks = np.asarray(schedule)
+    extreme = []
+    for _ in range(SIMULATION_PATHS // 500):
+        x = rng.standard_normal((500, int(looks[-1]), k))
+        s1 = np.cumsum(x, axis=1)[:, looks - 1]  # (paths, J, k)
+        s2 = np.cumsum(x[..., :, None] * x[..., None, :], axis=1)[:, looks - 1]  # (paths, J, k, k)
+        n = looks[None, :, None, None].astype(float)
+        cov = (s2 - s1[..., :, None] * s1[..., None, :] / n) / (n - 1.0)
+        t = np.linalg.slogdet(cov)[1]  # (paths, J)
+        u = np.stack([pivot_cdf(t[:, j], int(nj), k) for j, nj in enumerate(looks)], axis=1)
+        extreme.append(u.min(axis=1) if lower else 1.0 - u.max(axis=1))
+    e = np.sort(np.concatenate(extreme))
+    m = e.size
+    index = int(math.floor(rate * m - 1.2816 * math.sqrt(m * rate * (1.0 - rate))))
+    return float(e[max(index, 0)])
+
+
 @dataclass(frozen=True)
 class SequentialDRule:
     """Group-sequential decision whether a view's D exceeds ``threshold_d``.
@@ -104,8 +162,17 @@ class SequentialDRule:
         growth: Ratio of consecutive looks.
         cap: Last look (the paper's n = 1000); undecided there -> UNDECIDED.
         looks: Explicit schedule (increasing, last = cap); overrides min_n/growth.
-        covariance: "sample" or "mcd" (robust to a few gross outliers).
-        use_effective_n: Use the effective sample size of correlated frames in the pivot.
+        covariance: "sample", "robust" (OGK start; first look 15) or "mcd" (FastMCD start,
+            slow; first look 50), both robust to a few gross outliers.
+        use_effective_n: Correct for correlated consecutive frames (see
+            :mod:`behaviours.viewpoint.look_statistic`): S is corrected for the bias of the mean,
+            the pivot uses an effective n from an upper bound of the autocorrelation, and a look
+            decides only when it has at least 8 autocorrelation times of samples.
+        tails: Widen for heavy tails: the pivot's n is divided by 1 + 2.5 kappa, kappa the
+            samples' elliptical kurtosis.
+        spending: How alpha and beta are shared over the looks: "bonferroni" (alpha / J each)
+            or "exact" (the largest equal per-look level whose family-wise rate is alpha for
+            i.i.d. Gaussian samples, :func:`simultaneous_level`).
         unit_scale: Factor from sample units to those of the threshold (100: m -> cm).
         indifference: delta >= 1 (see the module docstring); 1 controls the rates at the
             threshold itself.
@@ -122,8 +189,12 @@ class SequentialDRule:
     use_effective_n: bool = False
     unit_scale: float = 100.0
     indifference: float = 1.0
+    tails: bool = False
+    spending: str = "bonferroni"
 
     def __post_init__(self) -> None:
+        if self.spending not in ("bonferroni", "exact"):
+            raise ValueError("spending must be 'bonferroni' or 'exact'")
         if not (0.0 < self.alpha < 0.5 and 0.0 < self.beta < 0.5):
             raise ValueError("alpha and beta must lie in (0, 0.5)")
         if self.threshold_d <= 0.0:
@@ -139,18 +210,33 @@ class SequentialDRule:
         """Look sizes, samples."""
         if self.looks is not None:
             return tuple(int(n) for n in self.looks)
-        first = max(self.min_n, _MCD_MIN_N) if self.covariance == "mcd" else self.min_n
+        floor = {"mcd": _MCD_MIN_N, "robust": _ROBUST_MIN_N}.get(self.covariance, 0)
+        first = max(self.min_n, floor)
         return geometric_looks(first, self.growth, self.cap)
 
     @property
     def alpha_per_look(self) -> float:
-        """Bonferroni share of alpha at each look."""
-        return self.alpha / len(self.schedule)
+        """Nominal level of each look's lower bound: P(false ABOVE at any look) = alpha."""
+        return self.per_look_levels[0]
 
     @property
     def beta_per_look(self) -> float:
-        """Bonferroni share of beta at each look."""
-        return self.beta / len(self.schedule)
+        """Nominal level of each look's upper bound: P(false BELOW at any look) = beta."""
+        return self.per_look_levels[1]
+
+    @functools.cached_property
+    def per_look_levels(self) -> tuple[float, float]:
+        """(alpha_j, beta_j), the same at every look, spending alpha and beta exactly over the looks.
+
+        ``spending="bonferroni"``: alpha / J (valid for any dependence, conservative).
+        ``spending="exact"``: see :func:`simultaneous_level`; never below alpha / J.
+        """
+        j = len(self.schedule)
+        if self.spending == "bonferroni":
+            return self.alpha / j, self.beta / j
+        a = simultaneous_level(self.schedule, 3, self.alpha, lower=True)
+        b = simultaneous_level(self.schedule, 3, self.beta, lower=False)
+        return max(a, self.alpha / j), max(b, self.beta / j)
 
     def _bounds_q(self, n_pivot: float, k: int) -> tuple[float, float]:
         # Cached inside log_det_pivot_quantiles, so this is a dictionary look-up per look.
@@ -189,12 +275,14 @@ class SequentialDRule:
         x = x[:n_j]
         if yaws_rad is not None:
             x, _ = canonicalise(x, np.asarray(yaws_rad, dtype=float)[:n_j])
-        log_det_s, n_cov = sample_log_det(x, self.unit_scale, self.covariance)
-        n_pivot = min(effective_sample_size(x), n_cov) if self.use_effective_n else n_cov
+        stat = look_statistic(x, self.unit_scale, self.covariance, self.use_effective_n, self.tails)
+        n_pivot = stat.n_eff
         q_lo, q_hi = self._bounds_q(n_pivot, x.shape[1])
-        log_d = -log_det_s
+        log_d = -stat.log_det_s
         log_t, log_delta = math.log(self.threshold_d), math.log(self.indifference)
         above, below = log_d + q_lo > log_t - log_delta, log_d + q_hi < log_t + log_delta
+        if not stat.valid:  # too few samples to correct for the correlation: no decision yet
+            above = below = False
         if above and below:  # only possible inside the indifference zone (delta > 1)
             above = log_d + log_det_pivot_mean(n_pivot, x.shape[1]) > log_t
             below = not above
@@ -206,7 +294,16 @@ class SequentialDRule:
             decision = Decision.UNDECIDED
         else:
             decision = Decision.CONTINUE
-        return LookResult(decision, n_j, j, math.exp(log_d), math.exp(log_d + q_lo), math.exp(log_d + q_hi))
+        return LookResult(
+            decision,
+            n_j,
+            j,
+            math.exp(log_d),
+            math.exp(log_d + q_lo),
+            math.exp(log_d + q_hi),
+            stat,
+            len(self.schedule),
+        )
 
     def decide(self, samples_so_far: np.ndarray, yaws_rad: np.ndarray | None = None) -> Decision:
         """The :class:`Decision` of :meth:`assess`."""

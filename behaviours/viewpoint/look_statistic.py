@@ -1,0 +1,204 @@
+"""The statistic one look tests: log det of the covariance, and how many samples it is worth.
+
+The exact pivot of :mod:`behaviours.viewpoint.d_interval` holds for i.i.d. Gaussian samples.
+A camera gives neither: consecutive frames are correlated, and shape estimates have heavier
+tails than a Gaussian. This module turns the samples of one look into (log det S, n_eff) such
+that the same pivot, at n_eff, is valid (conservatively, to first order) for
+
+* stationary correlated streams. Each coordinate is modelled as AR(1) with lag-1
+  correlation rho. Two effects at small n, both making D look better than it is:
+  (1) the sample covariance is biased low, E[s^2] = sigma^2 (n - tau_n) / (n - 1) with
+  tau_n = n Var(mean) / sigma^2 = 1 + 2 sum_k (1 - k/n) rho^k, because the mean is estimated
+  from correlated frames; (2) S varies more, Var(s^2) ~ (2 sigma^4 / n) (1 + rho^2) / (1 - rho^2).
+  The raw lag-1 estimate is itself biased low by about (1 + 3 rho) / n (Kendall 1954), so
+  (1) is corrected with the bias-corrected rho (a point estimate, so the correction errs to
+  neither side), and (2) uses an upper confidence bound of rho (so the interval is wider,
+  never narrower, than it should be). A look is *valid* only when n >= ``VALID_TAU_FACTOR``
+  tau_upper: below that the mean-subtraction bias is too large, and too uncertain, to correct.
+* heavy (elliptical) tails. For an elliptical law with kurtosis parameter kappa,
+  Var(log det S) ~ (2k (1 + kappa) + k^2 kappa) / n instead of 2k / n (Muirhead 1982, 1.6),
+  so n_eff is divided by 1 + kappa (k + 2) / 2. kappa is estimated from Mardia's
+  multivariate kurtosis b2 of the samples used: kappa = b2 / (k (k + 2)) - 1, clipped at 0.
+* gross outliers (L1/L2 flips the canonical order could not undo, bad segmentations): with a
+  robust covariance ("robust", "mcd") they are left out first, see
+  :func:`behaviours.viewpoint.shape_samples.robust_covariance`; the autocorrelation and the
+  kurtosis are then those of the kept samples, in capture order.
+
+Assumptions (stated in ``docs/decisions.md``): the stream is stationary within a view; its
+dependence decays at least as fast as an AR(1) with the estimated rho (checked up to rho =
+0.9); the tails are elliptical with a finite fourth moment (checked at t with 5 dof).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from behaviours.viewpoint.shape_samples import DegenerateSamples, covariance_matrix, robust_covariance
+
+VALID_TAU_FACTOR = 8.0  # a look needs n >= this x tau_upper samples (see the module docstring)
+RHO_CONFIDENCE = 0.8  # one-sided level of the upper bound of rho that gates a look
+RHO_MAX = 0.995
+KURTOSIS_TEST = 0.01  # one-sided level of the test for heavier-than-Gaussian tails
+KURTOSIS_SE = 2.0  # standard errors above its estimate at which kappa is taken
+
+
+def RHO_FOR_N_EFF(rho: float, rho_up: float) -> float:  # noqa: N802 - tuning hook, see docs/decisions.md
+    return rho
+
+
+@dataclass(frozen=True)
+class LookStatistic:
+    """What one look tests, and how much it is worth.
+
+    Attributes:
+        log_det_s: Natural log of det S, S the covariance (corrected for correlation when
+            ``dependence``), in (unit)^2k of the scaled samples (cm^6 for metres x 100).
+        n: Samples supplied.
+        n_used: Samples behind S (after gross outliers are left out, for a robust covariance).
+        n_eff: Sample size for the pivot (<= n_used).
+        rho: Bias-corrected lag-1 autocorrelation, largest over coordinates (0 if not estimated).
+        rho_upper: Its one-sided 80 % upper bound (0 if not estimated).
+        tau_upper: Integrated autocorrelation time (1 + rho_upper) / (1 - rho_upper), samples.
+        kappa: Elliptical kurtosis parameter of the samples used (0: Gaussian).
+        valid: False when there are too few samples for the dependence correction.
+        reason: Why the look is not valid ('' when it is).
+        cov: The (corrected) covariance, (unit)^2 of the scaled samples (cm^2), or None.
+    """
+
+    log_det_s: float
+    n: int
+    n_used: int
+    n_eff: float
+    rho: float
+    rho_upper: float
+    tau_upper: float
+    kappa: float
+    valid: bool
+    reason: str = ""
+    cov: np.ndarray | None = None
+
+
+def ar1_rho(series: np.ndarray) -> tuple[float, float]:
+    """Bias-corrected lag-1 autocorrelation of a series and its one-sided upper bound.
+
+    Hand-written: the bias (1 + 3 rho) / n of the lag-1 estimate with an estimated mean
+    (Kendall 1954; Marriott & Pope 1954) and the large-sample s.d. sqrt((1 - rho^2) / n)
+    are textbook formulas no library packages.
+
+    Returns:
+        (rho, rho_upper), both in [0, ``RHO_MAX``]: negative correlation is not credited.
+    """
+    x = np.asarray(series, dtype=float)
+    n = x.size
+    x = x - x.mean()
+    denom = float(np.dot(x, x))
+    if n < 4 or denom <= 0.0:
+        return 0.0, 0.0
+    r = float(np.dot(x[:-1], x[1:]) / denom)
+    rho = min(max(r + (1.0 + 3.0 * r) / n, 0.0), RHO_MAX)
+    z = float(stats.norm.ppf(RHO_CONFIDENCE))
+    upper = min(rho + z * math.sqrt(max(1.0 - rho * rho, 0.0) / n), RHO_MAX)
+    return rho, max(upper, rho)
+
+
+def mean_variance_factor(rho: float, n: int) -> float:
+    """tau_n = n Var(mean) / sigma^2 of n AR(1) samples: 1 + 2 sum_{k<n} (1 - k/n) rho^k."""
+    if rho <= 0.0:
+        return 1.0
+    k = np.arange(1, n)
+    return float(1.0 + 2.0 * np.sum((1.0 - k / n) * rho**k))
+
+
+def elliptical_kappa(x: np.ndarray) -> float:
+    """Elliptical kurtosis parameter kappa of the samples, as a tail diagnostic (0: Gaussian tails).
+
+    Mardia's b2 (mean of squared Mahalanobis^2) is tested against its Gaussian value
+    k (k + 2) (n - 1) / (n + 1) with s.d. sqrt(8 k (k + 2) / n) (Mardia 1974). Unless the
+    test rejects at ``KURTOSIS_TEST`` (one-sided), kappa = 0, so Gaussian samples lose no
+    efficiency. When it rejects, kappa is taken at one empirical standard error above its
+    estimate b2 / E[b2] - 1: the estimate is itself heavy-tailed and usually low at small n
+    (the fourth moment of a t with 5 dof exists, its eighth does not), so an upper value
+    keeps the interval from being too narrow.
+    """
+    n, k = x.shape
+    d = x - x.mean(axis=0)
+    s = np.cov(x, rowvar=False, bias=True)
+    if np.linalg.slogdet(s)[0] <= 0:
+        return 0.0
+    d4 = np.einsum("ij,ij->i", d @ np.linalg.inv(s), d) ** 2
+    gauss = k * (k + 2.0) * (n - 1.0) / (n + 1.0)
+    b2 = float(np.mean(d4))
+    if (b2 - gauss) / math.sqrt(8.0 * k * (k + 2.0) / n) < stats.norm.isf(KURTOSIS_TEST):
+        return 0.0
+    return max(b2 + KURTOSIS_SE * float(np.std(d4)) / math.sqrt(n), 0.0) / gauss - 1.0
+
+
+def look_statistic(
+    samples: np.ndarray,
+    unit_scale: float = 100.0,
+    covariance: str = "sample",
+    dependence: bool = True,
+    tails: bool = True,
+) -> LookStatistic:
+    """(log det S, n_eff) of one look's samples; see the module docstring.
+
+    Args:
+        samples: (n, k) samples in capture order, metres (canonical order already applied).
+        unit_scale: Factor before the covariance (100: metres -> centimetres, D in cm^-6).
+        covariance: "sample", "robust" (OGK start) or "mcd" (FastMCD start).
+        dependence: Correct for correlated consecutive samples (else: i.i.d. assumed).
+        tails: Widen for heavy tails via the kurtosis (else: Gaussian tails assumed).
+
+    Returns:
+        A :class:`LookStatistic`.
+
+    Raises:
+        DegenerateSamples: the covariance is singular.
+        ValueError: not more samples than parameters.
+    """
+    x = np.asarray(samples, dtype=float) * unit_scale
+    if x.ndim != 2 or x.shape[0] <= x.shape[1]:
+        raise ValueError(f"need an (n, k) array with n > k, got shape {x.shape}")
+    n, k = x.shape
+    if covariance == "sample":
+        cov, kept = np.cov(x, rowvar=False), x
+    elif covariance in ("robust", "mcd"):
+        cov, support = robust_covariance(x, start="ogk" if covariance == "robust" else "mcd")
+        kept = x[support]
+    else:
+        cov, _ = covariance_matrix(x, covariance)  # raises the usual error for an unknown name
+        kept = x
+    m = kept.shape[0]
+    rho = rho_up = 0.0
+    valid, reason = True, ""
+    scale = np.ones(k)
+    n_eff = float(m)
+    if dependence:
+        pairs = [ar1_rho(kept[:, j]) for j in range(k)]
+        rhos = np.array([p[0] for p in pairs])
+        rho, rho_up = float(rhos.max()), float(max(p[1] for p in pairs))
+        taus = np.array([mean_variance_factor(r, m) for r in rhos])
+        if np.any(taus >= m - 1.0):
+            valid, reason = False, f"{m} samples hold fewer than 2 independent ones (rho {rho:.2f})"
+        else:
+            scale = np.sqrt((m - 1.0) / (m - taus))  # undoes E[s^2] = sigma^2 (m - tau) / (m - 1)
+        r = RHO_FOR_N_EFF(rho, rho_up)
+        n_eff = m * (1.0 - r * r) / (1.0 + r * r)
+    tau_up = (1.0 + rho_up) / (1.0 - rho_up)
+    if valid and m < VALID_TAU_FACTOR * tau_up:
+        valid = False
+        reason = (
+            f"{m} samples < {VALID_TAU_FACTOR:g} x autocorrelation time {tau_up:.1f} (rho <= {rho_up:.2f})"
+        )
+    cov = cov * np.outer(scale, scale)
+    sign, log_det = np.linalg.slogdet(np.atleast_2d(cov))
+    if sign <= 0:
+        raise DegenerateSamples("sample covariance is singular: the samples do not vary in some direction")
+    kappa = elliptical_kappa(kept) if tails else 0.0
+    n_eff /= 1.0 + kappa * (k + 2.0) / 2.0
+    n_eff = float(min(max(n_eff, k + 1.0), m))
+    return LookStatistic(float(log_det), n, m, n_eff, rho, rho_up, tau_up, kappa, valid, reason, cov)

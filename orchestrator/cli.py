@@ -90,6 +90,14 @@ def _parser() -> argparse.ArgumentParser:
         help="views from start to start+span inclusive (paper: 0, 30, 60, 90)",
     )
     c.add_argument("--samples", type=int, default=1000, help="samples per view (paper: 1000)")
+    c.add_argument(
+        "--policy-tree",
+        type=Path,
+        default=None,
+        help="tree whose SweepViewpoints node decides with the threshold: D is measured as it measures "
+        "it (default: trees/cooperative_pick_place.xml)",
+    )
+    c.add_argument("--policy-node", default=None, help="name of that SweepViewpoints node (if several)")
     c.add_argument("--radius-m", type=float, default=1.0)
     c.add_argument("--record", type=Path)
     c.add_argument("--seed", type=int, default=0)
@@ -248,7 +256,14 @@ def _run_on_zenoh(args: argparse.Namespace, tree: LoadedTree, site: Site, run_kw
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    from orchestrator.calibrate import suggest_threshold, table, write_calibration_tree
+    from orchestrator.calibrate import (
+        DEFAULT_POLICY_TREE,
+        describe_policy,
+        suggest_threshold,
+        table,
+        tree_policy,
+        write_calibration_tree,
+    )
 
     if args.site is None and not (args.stub or args.sim):
         raise UserError("--site", "", "give a site file of robots, or --sim / --stub")
@@ -258,6 +273,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         raise UserError(
             str(args.site or SIM_LAB), "robots", "no robot with role 'monitor' to evaluate views with"
         )
+    policy, policy_source = tree_policy(args.policy_tree or DEFAULT_POLICY_TREE, args.policy_node)
     record = args.record or Path("runs") / f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
     record.mkdir(parents=True, exist_ok=True)
     args.tree = write_calibration_tree(
@@ -269,6 +285,8 @@ def _calibrate(args: argparse.Namespace) -> int:
         span_deg=args.span_deg,
         n_samples=args.samples,
         radius_m=args.radius_m,
+        policy=policy,
+        policy_source=policy_source,
     )
     tree = load_run_tree(args.tree, site)
     run_kwargs = dict(record_dir=record, rate_hz=0.0, timeout_s=None, on_tick=None)
@@ -285,9 +303,14 @@ def _calibrate(args: argparse.Namespace) -> int:
         return 1
     threshold, why = suggest_threshold(views)
     figures = _plots({**result.report, "view_search": {"threshold": threshold}}, record)
+    measured = describe_policy(policy)
+    print(f"D measured with the policy of {policy_source}: {measured}")
     print(table(views))
     print(f"suggested threshold: D = {threshold:.3g} cm^-6 ({why})")
-    print(f"put it in the site file:  calibration: {{d_threshold_cm6: {threshold:.3g}}}")
+    print(
+        f"put it in the site file:  calibration: {{d_threshold_cm6: {threshold:.3g}}}"
+        f"  # for {policy_source}: {measured}"
+    )
     print(f"record: {record}/ ({', '.join(f.name for f in figures)})")
     return 0
 

@@ -44,4 +44,10 @@ def test_calibrate_on_the_stub_world_prints_views_and_a_suggestion(tmp_path, cap
     rows = [line.split() for line in out.splitlines() if re.match(r"^\s+\d+\.\d\s+200\s", line)]
     assert [float(r[0]) for r in rows] == [0.0, 30.0, 60.0, 90.0]  # the paper's four views
     assert "suggested threshold: D =" in out
+    # One meaning of the threshold: D is measured as the tree that will use it measures it, and said so.
+    assert (
+        "D measured with the policy of cooperative_pick_place.xml node 'find_view': covariance=robust" in out
+    )
+    assert "d_threshold_cm6:" in out and "# for cooperative_pick_place.xml node 'find_view'" in out
+    assert 'covariance="robust"' in (tmp_path / "cal" / "calibrate.xml").read_text()
     assert (tmp_path / "cal" / "calibrate.xml").exists() and (tmp_path / "cal" / "d_by_view.png").exists()

@@ -135,11 +135,13 @@ def pivot_cdf(t, n: float, k: int) -> np.ndarray:
 
 
 def _grid_n(n: float, k: int) -> float:
-    """n rounded down onto a grid (steps of 0.25 below 50, then 0.5 % apart), never below k + 0.01.
+    """A fractional n rounded down onto a grid (steps of 0.25 below 50, then 0.5 % apart), >= k + 0.01.
 
     Effective sample sizes are continuous, and each new n costs a convolution (about 20 ms);
     on this grid the cache stays small. Rounding down only widens the interval (by < 0.3 %).
     """
+    if float(n).is_integer():
+        return float(n)  # whole sample sizes are few: exact
     if n < 50.0:
         g = math.floor(n * 4.0) / 4.0
     else:

@@ -32,7 +32,7 @@ dependence decays at least as fast as an AR(1) with the estimated rho (checked u
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import stats
@@ -79,7 +79,7 @@ class LookStatistic:
     kappa: float
     valid: bool
     reason: str = ""
-    cov: np.ndarray | None = None
+    cov: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 def ar1_rho(series: np.ndarray) -> tuple[float, float]:

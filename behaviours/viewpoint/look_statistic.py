@@ -46,10 +46,6 @@ KURTOSIS_TEST = 0.01  # one-sided level of the test for heavier-than-Gaussian ta
 KURTOSIS_SE = 2.0  # standard errors above its estimate at which kappa is taken
 
 
-def RHO_FOR_N_EFF(rho: float, rho_up: float) -> float:  # noqa: N802 - tuning hook, see docs/decisions.md
-    return rho
-
-
 @dataclass(frozen=True)
 class LookStatistic:
     """What one look tests, and how much it is worth.
@@ -186,8 +182,9 @@ def look_statistic(
             valid, reason = False, f"{m} samples hold fewer than 2 independent ones (rho {rho:.2f})"
         else:
             scale = np.sqrt((m - 1.0) / (m - taus))  # undoes E[s^2] = sigma^2 (m - tau) / (m - 1)
-        r = RHO_FOR_N_EFF(rho, rho_up)
-        n_eff = m * (1.0 - r * r) / (1.0 + r * r)
+        # The point estimate, not the bound: an error in rho moves n_eff either way, and the
+        # bound already keeps looks away from where that matters (tested: rates hold at rho 0.9).
+        n_eff = m * (1.0 - rho * rho) / (1.0 + rho * rho)
     tau_up = (1.0 + rho_up) / (1.0 - rho_up)
     if valid and m < VALID_TAU_FACTOR * tau_up:
         valid = False

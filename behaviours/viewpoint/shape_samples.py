@@ -20,7 +20,6 @@ _QUARTER = np.pi / 2.0
 # the outliers meant are gross (an L1/L2 flip is tens of standard deviations away), and a far cut
 # keeps the moderate tail of heavy-tailed but genuine samples, whose spread D must include.
 ROBUST_CUTOFF = 1.0 - 1e-6
-_FIXED_CUT = False
 _MAD_TO_SD = 1.0 / stats.norm.ppf(0.75)  # Gaussian consistency of the median absolute deviation
 
 
@@ -130,9 +129,6 @@ def _support_cuts(m: int, k: int, cutoff: float) -> tuple[float, float]:
     """Squared-distance cuts for a kept and an excluded sample, m kept (see _refine_support)."""
     cut_in = float(stats.beta.ppf(cutoff, k / 2.0, (m - k - 1) / 2.0)) * (m - 1) ** 2 / m
     cut_out = float(stats.f.ppf(cutoff, k, m - k)) * k * (m * m - 1) / (m * (m - k))
-    if _FIXED_CUT:
-        c = float(stats.chi2.ppf(cutoff, k))
-        return c, c
     return cut_in, cut_out
 
 

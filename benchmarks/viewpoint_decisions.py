@@ -199,7 +199,8 @@ def search_table(trials: int, seed: int, pool: Pool, step_deg: float = 10.0, rad
     )
     for (profile, name), r in zip(keys, res):
         print(
-            f"{profile:12s} {name:10s} {r[:, 0].mean():10.2f} {np.percentile(r[:, 0], 95):10.0f} {r[:, 1].mean():9.2f} "
+            f"{profile:12s} {name:10s} {r[:, 0].mean():10.2f} {np.percentile(r[:, 0], 95):10.0f} "
+            f"{r[:, 1].mean():9.2f} "
             f"{np.percentile(r[:, 1], 95):10.2f} {r[:, 2].mean():8.0f} {r[:, 3].mean():6.2f}"
         )
 
@@ -320,7 +321,7 @@ def main(argv=None) -> None:
     parser.add_argument("--trials", type=int, default=1500, help="Monte Carlo trials per cell")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
-        "--production-trials", type=int, default=400, help="trials per cell of the tree-policy table"
+        "--production-trials", type=int, default=200, help="trials per cell of the tree-policy table"
     )
     parser.add_argument(
         "--tree", type=Path, default=DEFAULT_POLICY_TREE, help="tree whose policy part 0 runs"

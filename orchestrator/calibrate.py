@@ -26,10 +26,12 @@ TEMPLATE = """<?xml version="1.0"?>
   <BehaviorTree ID="Calibrate">
     <Sequence name="calibrate">
       <DetectTarget name="find_object" robot="{monitor}" label="{label}" target="{{target}}"/>
-      <SweepViewpoints name="views" robot="{monitor}" target="{{target}}" radius_m="{radius}" strategy="sweep"
-                       start_deg="{start:g}" step_deg="{step:g}" span_deg="{span:g}" n_samples="{n}" decision_rule="point"
+      <SweepViewpoints name="views" robot="{monitor}" target="{{target}}" radius_m="{radius}"
+                       strategy="sweep" start_deg="{start:g}" step_deg="{step:g}" span_deg="{span:g}"
+                       n_samples="{n}" decision_rule="point"
                        {measure}
-                       threshold="1e300" on_no_view="best_view" observation="{{observation}}" alpha_deg="{{alpha_deg}}"/>
+                       threshold="1e300" on_no_view="best_view" observation="{{observation}}"
+                       alpha_deg="{{alpha_deg}}"/>
     </Sequence>
   </BehaviorTree>
 </root>
@@ -164,7 +166,8 @@ def suggest_threshold(views: list[dict]) -> tuple[float, str]:
         )
         if low > median
         else (
-            f"the best view's lower 95% bound ({low:.3g}, at {best['alpha_deg']:g} deg): views are not clearly different"
+            f"the best view's lower 95% bound ({low:.3g}, at {best['alpha_deg']:g} deg): "
+            "views are not clearly different"
         )
     )
     return threshold, why
@@ -179,6 +182,7 @@ def table(views: list[dict]) -> str:
             continue
         lo, hi = v["ci95"]
         lines.append(
-            f"{v['alpha_deg']:9.1f} {v['n_samples']:5d} {v['d_optimality']:11.4g} {f'[{lo:.3g}, {hi:.3g}]':>25s} {v['log10_d']:8.2f}"
+            f"{v['alpha_deg']:9.1f} {v['n_samples']:5d} {v['d_optimality']:11.4g} "
+            f"{f'[{lo:.3g}, {hi:.3g}]':>25s} {v['log10_d']:8.2f}"
         )
     return "\n".join(lines)

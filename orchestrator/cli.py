@@ -297,7 +297,8 @@ def _calibrate(args: argparse.Namespace) -> int:
     views = result.report.get("viewpoints", [])
     if result.outcome != "SUCCESS" or sum("d_optimality" in v for v in views) < 2:
         print(
-            f"spotter calibrate: evaluation did not complete: {result.failure_reason or 'fewer than two views with a D'}",
+            "spotter calibrate: evaluation did not complete: "
+            f"{result.failure_reason or 'fewer than two views with a D'}",
             file=sys.stderr,
         )
         return 1

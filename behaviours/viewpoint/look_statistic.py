@@ -40,7 +40,7 @@ from scipy import stats
 from behaviours.viewpoint.shape_samples import DegenerateSamples, covariance_matrix, robust_covariance
 
 VALID_TAU_FACTOR = 8.0  # a look needs n >= this x tau_upper samples (see the module docstring)
-RHO_CONFIDENCE = 0.8  # one-sided level of the upper bound of rho that gates a look
+RHO_CONFIDENCE = 0.95  # one-sided level of the upper bound of rho that gates a look
 RHO_MAX = 0.995
 KURTOSIS_TEST = 0.01  # one-sided level of the test for heavier-than-Gaussian tails
 KURTOSIS_SE = 2.0  # standard errors above its estimate at which kappa is taken
@@ -57,7 +57,7 @@ class LookStatistic:
         n_used: Samples behind S (after gross outliers are left out, for a robust covariance).
         n_eff: Sample size for the pivot (<= n_used).
         rho: Bias-corrected lag-1 autocorrelation, largest over coordinates (0 if not estimated).
-        rho_upper: Its one-sided 80 % upper bound (0 if not estimated).
+        rho_upper: Its one-sided 95 % upper bound (0 if not estimated).
         tau_upper: Integrated autocorrelation time (1 + rho_upper) / (1 - rho_upper), samples.
         kappa: Elliptical kurtosis parameter of the samples used (0: Gaussian).
         valid: False when there are too few samples for the dependence correction.

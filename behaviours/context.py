@@ -48,6 +48,9 @@ class LeafContext:
         roles: robot name -> 'monitor' | 'manipulator'.
         spots: placement spot name -> centre in the global frame.
         report: the run's report sections.
+        statistics_in_background: compute view statistics on a worker thread, polled like a
+            robot command, so no tick waits for them (the engine's setting); False computes them
+            in the tick that asks, which tick-by-tick tests use to count ticks exactly.
         arms: robot name -> arm description (``model``, ``mount`` with x_m, y_m, z_m), for
             leaves that plan reachable grasps.
         localisation_sd_m: robot name -> localisation error per axis (1 sd), metres, of the
@@ -60,6 +63,7 @@ class LeafContext:
     report: RunReport = field(default_factory=RunReport)
     arms: Mapping[str, Any] = field(default_factory=dict)
     localisation_sd_m: Mapping[str, float] = field(default_factory=dict)
+    statistics_in_background: bool = True
 
     def driver(self, robot: str, role: str) -> Any:
         """The driver of ``robot``, checked to have ``role``.

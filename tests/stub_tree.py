@@ -24,7 +24,11 @@ class TickedTree:
         self.world = world
         self.site = load_site(SIM_LAB)
         self.context = LeafContext(
-            drivers=world.drivers(), roles=self.site.roles(), spots=self.site.spots(), arms=self.site.arms()
+            statistics_in_background=False,  # count ticks exactly
+            drivers=world.drivers(),
+            roles=self.site.roles(),
+            spots=self.site.spots(),
+            arms=self.site.arms(),
         )
         self.root = load_tree(tree_file, self.site, self.context)
         for key, value in site_blackboard(self.site).items():

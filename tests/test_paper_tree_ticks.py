@@ -141,7 +141,11 @@ def test_failed_grasp_fails_the_tree_with_the_robots_reason():
 
 def test_preemption_terminates_the_sweep_and_cancels_its_driver_handle():
     world = StubWorld(paper_lab_scenario(delays=StubDelays(move=50)))
-    context = LeafContext(drivers=world.drivers(), roles={"monitor": "monitor", "manipulator": "manipulator"})
+    context = LeafContext(
+        drivers=world.drivers(),
+        roles={"monitor": "monitor", "manipulator": "manipulator"},
+        statistics_in_background=False,
+    )
     sweep = SweepViewpoints(name="sweep", context=context)
     sweep.setup_ports(port_remappings={"robot": "/robot", "target": "/target"})
     writer = py_trees.blackboard.Client(name="test")

@@ -17,11 +17,9 @@ from behaviours.viewpoint.assessment import (
     COVARIANCES,
     CRITERIA,
     RULES,
-    ViewAssessment,
     ViewPolicy,
-    assess_view,
 )
-from behaviours.viewpoint.shape_samples import DegenerateSamples
+from behaviours.viewpoint.assessment_worker import AssessmentHandle, AssessmentWorker, InlineAssessment
 from behaviours.viewpoint.sweep import (
     NO_VIEW_ACTIONS,
     STRATEGIES,
@@ -59,6 +57,7 @@ class SweepViewpoints(RobotLeaf):
     """
 
     ROLE = "monitor"
+    worker: AssessmentWorker | None = None  # made at the first start; one look at a time
     INPUT_PORTS = {
         "robot": robot_port("monitor"),
         "target": input_port(Detection, description="Target detection, centre in the global frame."),
@@ -98,12 +97,18 @@ class SweepViewpoints(RobotLeaf):
             bounds=(1.0, 100.0),
         ),
         "covariance": input_port(
-            str, "sample", "'sample' or 'mcd' (robust to outliers).", choices=COVARIANCES
+            str,
+            "sample",
+            "'sample', 'robust' (outliers; same D as 'sample' on Gaussian data) or 'mcd' (older trees).",
+            choices=COVARIANCES,
         ),
         "canonical": input_port(
             bool, True, "Fold yaws into 90 deg and swap L1/L2 to match before statistics."
         ),
-        "effective_n": input_port(bool, True, "Use the effective sample size of correlated frames."),
+        "effective_n": input_port(
+            bool, True, "Correct for correlated frames (effective n; looks wait for enough of them)."
+        ),
+        "tails": input_port(bool, True, "Widen the interval when the samples are heavy-tailed (kurtosis)."),
         "probe_samples": input_port(
             int, 30, "symmetric: samples taken first to estimate the object's yaw.", bounds=(4, 100_000)
         ),
@@ -129,6 +134,7 @@ class SweepViewpoints(RobotLeaf):
             covariance=self.get_input("covariance"),
             canonical=self.get_input("canonical"),
             effective_n=self.get_input("effective_n"),
+            tails=self.get_input("tails"),
         )
         if problems := policy.problems():
             raise LeafFailure("; ".join(problems))
@@ -142,6 +148,10 @@ class SweepViewpoints(RobotLeaf):
             probe_samples=self.get_input("probe_samples"),
             on_no_view=self.get_input("on_no_view"),
         )
+        if self.context.statistics_in_background:
+            if self.worker is None:
+                self.worker = AssessmentWorker(name=f"{self.name}-statistics")
+            self.worker.warm_up(policy)
         self.sweep = ViewSweep(
             settings,
             target=self.get_input("target"),
@@ -158,17 +168,17 @@ class SweepViewpoints(RobotLeaf):
         return self._relay()
 
     def _relay(self) -> Send | Status:
-        """Run the sweep's statistics steps, then send its next robot command or end."""
+        """Send the sweep's next step (statistics off the tick thread, or a robot command) or end."""
         action = self.sweep.next_action()
-        while isinstance(action, Assess):
-            outcome = self._assess(action)
-            if isinstance(outcome, Send):
-                self._report()
-                return outcome
-            self.sweep.take_assessment(outcome)
+        while isinstance(action, Assess) and not self.context.statistics_in_background:
+            self.sweep.take_assessment(
+                InlineAssessment(action.policy, action.samples_m, action.yaws_rad).value
+            )
             action = self.sweep.next_action()
         self._report()
         match action:
+            case Assess():
+                return self._assess(action)
             case Probe(label=label, n=n):
                 return Send(Phase.PROBING, self.driver.collect_shape_samples(label, n))
             case MoveTo(best_effort=True):
@@ -200,19 +210,15 @@ class SweepViewpoints(RobotLeaf):
                 return self.succeed(action.message)
         raise AssertionError(f"unknown sweep action {action!r}")
 
-    def _assess(self, request: Assess) -> ViewAssessment | None | DegenerateSamples | Send:
-        """The statistics of one view, as :meth:`ViewSweep.take_assessment` takes them.
+    def _assess(self, request: Assess) -> Send:
+        """The statistics of one view, computed off the tick thread.
 
-        Runs ``assess_view`` on the tick thread. To run it elsewhere, return
-        ``Send(Phase.ASSESSING, handle)`` instead, ``handle`` being a command handle (state,
-        result, feedback, cancel) whose result's ``value`` is what this returns now (a
-        ``DegenerateSamples`` as the value, not as a failure): the base then polls it like
-        a robot command and cancels it on preemption.
+        The worker's handle is polled by the base like a robot command (and cancelled when the
+        leaf is preempted), so a tick never waits for a look's covariance and interval; its
+        result goes to :meth:`ViewSweep.take_assessment` from :meth:`on_result`.
         """
-        try:
-            return assess_view(request.policy, request.samples_m, request.yaws_rad)
-        except DegenerateSamples as exc:
-            return exc
+        handle = AssessmentHandle(self.worker, request.policy, request.samples_m, request.yaws_rad)
+        return Send(Phase.ASSESSING, handle, activity=f"judging the view at {request.alpha_deg:g} deg")
 
     def _report(self) -> None:
         for key, value in self.sweep.report().items():

@@ -19,6 +19,18 @@ DEGENERATE = "degenerate"
 DIMENSIONS = ("L1", "L2", "L3")
 
 
+# Keys of ViewAssessment.record() that ViewStatistics holds as fields of its own.
+_STATISTICS_KEYS = ("ci95", "n_eff", "d_bias_corrected")
+_DETAIL_KEYS = (
+    "ci95_kind",
+    "ci95_looks",
+    "n_kept",
+    "autocorrelation",
+    "autocorrelation_upper",
+    "kurtosis_kappa",
+)
+
+
 def is_degenerate_entry(entry: dict[str, Any]) -> bool:
     """A ``report.json`` view entry whose samples did not vary (it has no D)."""
     return entry.get("decision") == DEGENERATE
@@ -40,6 +52,9 @@ class ViewStatistics:
             dimension L1, L2, L3, metres; for box plots against ground truth.
         centre_global_percentiles_m: five-number summary of the centre estimates' x, y, z in
             the global frame, metres; for the centre-error panel.
+        decision_details: how the decision was reached (interval kind 'fixed-n' or 'repeated'
+            and its looks, samples kept, lag-1 autocorrelation and its upper bound, kurtosis);
+            see :meth:`ViewAssessment.record`.
     """
 
     d_optimality: float
@@ -52,6 +67,7 @@ class ViewStatistics:
     criterion_value: float | None = None
     dims_percentiles_m: dict[str, list[float]] | None = None
     centre_global_percentiles_m: dict[str, list[float]] | None = None
+    decision_details: dict[str, Any] | None = None
 
     @classmethod
     def from_assessment(
@@ -76,6 +92,7 @@ class ViewStatistics:
                 name: np.percentile(verdict.samples_m[:, i], [0, 25, 50, 75, 100]).tolist()
                 for i, name in enumerate(DIMENSIONS)
             },
+            decision_details={k: v for k, v in verdict.record().items() if k not in _STATISTICS_KEYS},
             centre_global_percentiles_m=None
             if centres_global_m is None
             else {
@@ -159,6 +176,7 @@ class ViewRecord:
             "criterion_value": s.criterion_value,
             "above_threshold": self.above,
             "dims_percentiles_m": s.dims_percentiles_m,
+            **(s.decision_details or {}),
             **(
                 {"centre_global_percentiles_m": s.centre_global_percentiles_m}
                 if s.centre_global_percentiles_m is not None
@@ -188,6 +206,7 @@ class ViewRecord:
                 criterion_value=data.get("criterion_value"),
                 dims_percentiles_m=data.get("dims_percentiles_m"),
                 centre_global_percentiles_m=data.get("centre_global_percentiles_m"),
+                decision_details={k: data[k] for k in _DETAIL_KEYS if k in data} or None,
             )
         return cls(
             alpha_deg=float(data["alpha_deg"]),

@@ -62,16 +62,26 @@ def leaf_on_stub() -> Callable[..., OneLeaf]:
     """Build one leaf of class ``cls`` with ``ports`` over a stub world (see the module docstring).
 
     Keyword args: ``scenario`` (a :class:`StubScenario`; default the paper's lab with every
-    command taking one poll) or scenario overrides (``d_profile=...``, ``objects=...``).
+    command taking one poll) or scenario overrides (``d_profile=...``, ``objects=...``);
+    ``background=True`` computes view statistics on the leaf's worker thread, as a run does.
     """
     site = load_site(SIM_LAB)
 
     def build(
-        cls: type, ports: Mapping[str, Any], *, scenario: StubScenario | None = None, **overrides: Any
+        cls: type,
+        ports: Mapping[str, Any],
+        *,
+        scenario: StubScenario | None = None,
+        background: bool = False,
+        **overrides: Any,
     ) -> OneLeaf:
         world = StubWorld(scenario or paper_lab_scenario(delays=ONE_POLL, **overrides))
         context = LeafContext(
-            drivers=world.drivers(), roles=site.roles(), spots=site.spots(), arms=site.arms()
+            statistics_in_background=background,  # off by default: count ticks exactly
+            drivers=world.drivers(),
+            roles=site.roles(),
+            spots=site.spots(),
+            arms=site.arms(),
         )
         leaf = cls(name=cls.__name__, context=context)
         leaf.setup_ports(port_remappings={port: f"/{port}" for port in ports})

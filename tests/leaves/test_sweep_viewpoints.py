@@ -4,15 +4,16 @@ The search's decisions are specified in tests/test_view_sweep.py; these tests ar
 leaf: what it sends, what it outputs and reports, and the port rules it applies at run time.
 """
 
+import threading
+import time
+
 import pytest
 from py_trees.common import Status
 
 from behaviours.leaves import SweepViewpoints
-from behaviours.leaves.robot_leaf import Send
-from behaviours.leaves.sweep_viewpoints import Phase
+from behaviours.viewpoint import assessment_worker
 from behaviours.viewpoint.assessment import assess_view
-from drivers.messages import CommandResult, CommandState, Detection, Vector3
-from sim_stubs.stub.handle import StubHandle
+from drivers.messages import Detection, Vector3
 from sim_stubs.stub.world import StubDelays, paper_lab_scenario
 
 TARGET = Detection(label="bottle", score=0.9, centre=Vector3(frame_id="map", x_m=0.0, y_m=1.5, z_m=0.3525))
@@ -108,19 +109,41 @@ def test_preemption_cancels_the_command_in_flight(leaf_on_stub):
     assert t.feedback == "cancelled during moving to 0 deg"
 
 
-def test_statistics_handed_off_as_a_command_are_polled_like_one(leaf_on_stub, monkeypatch):
-    """The hook for a statistics worker: _assess may return a Send whose handle yields the verdict."""
+def test_a_tick_returns_while_the_views_statistics_are_being_computed(leaf_on_stub, monkeypatch):
+    """Statistics run on the leaf's worker: the tree keeps ticking while a look is computed."""
+    release, started = threading.Event(), threading.Event()
 
-    def elsewhere(self, request):
-        def run():
-            value = assess_view(request.policy, request.samples_m, request.yaws_rad)
-            return CommandResult(state=CommandState.SUCCEEDED, value=value)
+    def slow_assess(policy, samples_m, yaws_rad):
+        started.set()
+        assert release.wait(10.0), "the test never released the look"
+        return assess_view(policy, samples_m, yaws_rad)
 
-        return Send(Phase.ASSESSING, StubHandle("assess", 2, run), activity="judging")
+    monkeypatch.setattr(assessment_worker, "assess_view", slow_assess)
+    t = leaf_on_stub(
+        SweepViewpoints,
+        {"robot": "monitor", "target": TARGET, "n_samples": 200},
+        d_profile={0: 1e8},
+        background=True,
+    )
+    while not started.is_set():
+        assert t.tick() is Status.RUNNING  # moving, sampling, then the look is submitted
+    for _ in range(5):  # the look is blocked on the event: every tick still returns
+        assert t.tick() is Status.RUNNING
+        assert t.feedback.startswith("judging the view at 0 deg: computing the statistics of 200 samples")
+    release.set()
+    for _ in range(1000):
+        if t.tick() is not Status.RUNNING:
+            break
+        time.sleep(0.001)
+    assert t.leaf.status is Status.SUCCESS and t.output("alpha_deg") == 0.0
 
-    monkeypatch.setattr(SweepViewpoints, "_assess", elsewhere)
-    t = _sweep(leaf_on_stub, n_samples=200, d_profile={0: 1e8})
-    assert t.tick() is Status.RUNNING  # moved
-    assert t.tick() is Status.RUNNING and t.feedback == "judging: sent"  # sampled; statistics handed off
-    assert t.tick() is Status.RUNNING and t.feedback == "judging: assess 1/2"
-    assert t.tick() is Status.SUCCESS and t.output("alpha_deg") == 0.0
+
+def test_preempting_a_look_in_progress_discards_it(leaf_on_stub, monkeypatch):
+    release = threading.Event()
+    monkeypatch.setattr(assessment_worker, "assess_view", lambda *a: release.wait(10.0) and None)
+    t = leaf_on_stub(SweepViewpoints, {"robot": "monitor", "target": TARGET}, background=True)
+    while not t.feedback.startswith("judging"):
+        assert t.tick() is Status.RUNNING
+    t.leaf.stop(Status.INVALID)
+    release.set()
+    assert t.feedback == "cancelled during judging the view at 0 deg" and not t.leaf.worker.busy

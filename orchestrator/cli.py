@@ -48,12 +48,14 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument(
         "--main", help="ID of the tree to run (default: main_tree_to_execute, or the one no other includes)"
     )
+    _leaves_option(v)
     v.set_defaults(func=_validate)
 
     s = sub.add_parser("show", help="print a tree file as a unicode tree")
     s.add_argument("tree", type=Path)
     s.add_argument("--site", type=Path, default=SIM_LAB)
     s.add_argument("--main", help="ID of the tree to show")
+    _leaves_option(s)
     s.set_defaults(func=_show)
 
     r = sub.add_parser("run", help="tick a tree until it succeeds or fails")
@@ -87,6 +89,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--connect-timeout", type=float, default=15.0, help="seconds to wait for every robot's agent (Zenoh)"
     )
+    _leaves_option(r)
     r.set_defaults(func=_run)
 
     c = sub.add_parser(
@@ -120,7 +123,13 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("tree", type=Path)
     t.add_argument("--max-ticks", type=int, default=40, help="stop after this many ticks (default 40)")
     t.add_argument("--main", help="ID of the tree to run (default: main_tree_to_execute)")
+    _leaves_option(t)
     t.set_defaults(func=_trace)
+
+    nd = sub.add_parser("nodes", help="write the TreeNodesModel of every leaf, for Groot2's node palette")
+    nd.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
+    _leaves_option(nd)
+    nd.set_defaults(func=_nodes, tree=None)
 
     pl = sub.add_parser("plot", help="draw the figures of a run record again")
     pl.add_argument("record", type=Path, help="run record directory (holds report.json)")
@@ -174,6 +183,22 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _leaves_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--leaves",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="also use the leaves a module lists in LEAVES (a module name, or a .py file; repeatable)",
+    )
+
+
+def _leaves(args: argparse.Namespace) -> dict[str, type]:
+    from orchestrator.leaf_registry import available_leaves
+
+    return available_leaves(args.leaves, args.tree)
+
+
 def _sim_options(p: argparse.ArgumentParser) -> None:
     from orchestrator.sim_launch import DEFAULT_SCENE
 
@@ -221,21 +246,42 @@ def _sim(args: argparse.Namespace) -> int:
 
 def _validate(args: argparse.Namespace) -> int:
     site = load_site(args.site)
-    load_run_tree(args.tree, site, args.main)
+    load_run_tree(args.tree, site, args.main, _leaves(args))
     print(f"{args.tree}: ok (site {site.name}: robots {', '.join(site.robots)})")
     return 0
 
 
 def _trace(args: argparse.Namespace) -> int:
+    from orchestrator.btcpp.blackboard import PyTreesStore
     from orchestrator.btcpp.trace import trace_json
+    from orchestrator.tree_loader import robotless_leaf_kinds
 
-    print(trace_json(args.tree, args.max_ticks, args.main))
+    if not args.leaves:
+        print(trace_json(args.tree, args.max_ticks, args.main))
+        return 0
+    kinds = robotless_leaf_kinds(args.tree, load_site(SIM_LAB), _leaves(args))
+    print(trace_json(args.tree, args.max_ticks, args.main, kinds, PyTreesStore()))
+    return 0
+
+
+def _nodes(args: argparse.Namespace) -> int:
+    from orchestrator.groot.tree_xml import tree_nodes_model_xml
+
+    text = tree_nodes_model_xml(_leaves(args))
+    if args.output is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        args.output.write_text(text)
+    except OSError as exc:
+        raise UserError(str(args.output), "", f"cannot write the node models: {exc.strerror}") from None
+    print(f"spotter: node models written to {args.output} (Groot2: import them into the palette)")
     return 0
 
 
 def _show(args: argparse.Namespace) -> int:
     site = load_site(args.site)
-    print(py_trees.display.unicode_tree(load_run_tree(args.tree, site, args.main).root))
+    print(py_trees.display.unicode_tree(load_run_tree(args.tree, site, args.main, _leaves(args)).root))
     return 0
 
 
@@ -247,7 +293,7 @@ def _run(args: argparse.Namespace) -> int:
     site = load_site(args.site or SIM_LAB)
     record = args.record or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
-    tree = load_run_tree(args.tree, site, args.main)
+    tree = load_run_tree(args.tree, site, args.main, _leaves(args))
     display = make_display(quiet=args.quiet, title=f"{args.tree.name} ({_mode(args)})")
     run_kwargs = dict(
         record_dir=record, rate_hz=args.rate, timeout_s=args.timeout, on_tick=display, groot_port=args.groot

@@ -9,6 +9,7 @@ port values are checked against the site by :func:`orchestrator.tree_validation.
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,8 +26,10 @@ from orchestrator.site import Site
 from orchestrator.tree_validation import XmlNode, check_leaf
 
 
-def leaf_kinds(path: Path, site: Site, context: LeafContext) -> dict[str, LeafKind]:
-    """Spotter's leaves as the BT.CPP builder sees them: how to build and check each."""
+def leaf_kinds(
+    path: Path, site: Site, context: LeafContext, leaves: Mapping[str, type] | None = None
+) -> dict[str, LeafKind]:
+    """The leaves (default: Spotter's own) as the BT.CPP builder sees them: how to build and check each."""
 
     def kind(cls: type) -> LeafKind:
         def build(name: str, ports: dict[str, str], scope: Scope) -> py_trees.behaviour.Behaviour:
@@ -57,7 +60,7 @@ def leaf_kinds(path: Path, site: Site, context: LeafContext) -> dict[str, LeafKi
 
         return LeafKind(build, check, frozenset([*cls.input_ports(), *cls.output_ports()]))
 
-    return {tag: kind(cls) for tag, cls in LEAVES.items()}
+    return {tag: kind(cls) for tag, cls in (LEAVES if leaves is None else leaves).items()}
 
 
 def _convert_numbers(store, typed: dict[str, type]) -> None:
@@ -76,7 +79,11 @@ def _convert_numbers(store, typed: dict[str, type]) -> None:
 
 
 def load_tree(
-    path: str | Path, site: Site, context: LeafContext, main: str | None = None
+    path: str | Path,
+    site: Site,
+    context: LeafContext,
+    main: str | None = None,
+    leaves: Mapping[str, type] | None = None,
 ) -> py_trees.behaviour.Behaviour:
     """Check and build ``path`` against the leaves and ``site``.
 
@@ -85,13 +92,15 @@ def load_tree(
     Args:
         main: ID of the tree to run (default: ``main_tree_to_execute``, the single tree, or the
             single tree that no other includes, as Groot2 saves projects).
+        leaves: tag -> leaf class (default: Spotter's own; see
+            :func:`orchestrator.leaf_registry.available_leaves` for plugins).
 
     Raises:
         UserError: any problem in the file, naming its line.
     """
     path = Path(path)
     py_trees.blackboard.Blackboard.clear()
-    built = build_tree(path, leaves=leaf_kinds(path, site, context), store=PyTreesStore(), main=main)
+    built = build_tree(path, leaves=leaf_kinds(path, site, context, leaves), store=PyTreesStore(), main=main)
     root = built.root
     if not isinstance(root, nodes.BtNode):  # a single-leaf tree: tick it through BT.CPP's rules too
         wrapper = nodes.SubTree(built.main, children=[root])
@@ -113,7 +122,18 @@ class LoadedTree:
     context: LeafContext
 
 
-def load_run_tree(path: str | Path, site: Site, main: str | None = None) -> LoadedTree:
+def load_run_tree(
+    path: str | Path, site: Site, main: str | None = None, leaves: Mapping[str, type] | None = None
+) -> LoadedTree:
     """Check and build ``path`` for a run on ``site`` (see :func:`load_tree`)."""
     context = LeafContext(drivers={}, roles=site.roles(), spots=site.spots(), arms=site.arms())
-    return LoadedTree(Path(path), load_tree(path, site, context, main), context)
+    return LoadedTree(Path(path), load_tree(path, site, context, main, leaves), context)
+
+
+def robotless_leaf_kinds(path: Path, site: Site, leaves: Mapping[str, type]) -> dict[str, LeafKind]:
+    """The leaves of ``leaves`` that command no robot (no ``ROLE``), for ``spotter trace``; the
+    others are left out, so a tree using one is refused as naming an unknown node."""
+    py_trees.blackboard.Blackboard.clear()
+    context = LeafContext(drivers={}, roles=site.roles(), spots=site.spots(), arms=site.arms())
+    free = {tag: cls for tag, cls in leaves.items() if not hasattr(cls, "ROLE")}
+    return leaf_kinds(path, site, context, free)

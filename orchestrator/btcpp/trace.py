@@ -9,10 +9,11 @@ value (BT.CPP: "hasn't been initialized") is null.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, MutableMapping
 from pathlib import Path
 from typing import Any
 
-from orchestrator.btcpp.build import build_tree
+from orchestrator.btcpp.build import LeafKind, build_tree
 from orchestrator.btcpp.nodes import RUNNING, TreeAbort, execute_tick
 from orchestrator.btcpp.script import EMPTY
 from orchestrator.errors import UserError
@@ -20,15 +21,24 @@ from orchestrator.errors import UserError
 MAX_TICKS = 40
 
 
-def trace(path: str | Path, max_ticks: int = MAX_TICKS, main: str | None = None) -> dict[str, Any]:
-    """Build ``path`` (standard nodes only) and tick it; return statuses and the blackboard.
+def trace(
+    path: str | Path,
+    max_ticks: int = MAX_TICKS,
+    main: str | None = None,
+    leaves: Mapping[str, LeafKind] | None = None,
+    store: MutableMapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Build ``path`` (standard nodes, and ``leaves``) and tick it; return statuses and the blackboard.
+
+    Args:
+        leaves: leaves that need no robots (e.g. plugins' conditions), built into ``store``.
 
     Raises:
         UserError: a problem in the file, or a script or port error while ticking (BT.CPP
             aborts the tree there), with the node's line.
     """
-    store: dict[str, Any] = {}
-    built = build_tree(path, store=store, main=main)
+    store = {} if store is None else store
+    built = build_tree(path, store=store, main=main, leaves=leaves)
     statuses: list[str] = []
     for _ in range(max_ticks):
         try:
@@ -54,6 +64,12 @@ def _json_value(value: Any) -> Any:
     return str(value)
 
 
-def trace_json(path: str | Path, max_ticks: int = MAX_TICKS, main: str | None = None) -> str:
+def trace_json(
+    path: str | Path,
+    max_ticks: int = MAX_TICKS,
+    main: str | None = None,
+    leaves: Mapping[str, LeafKind] | None = None,
+    store: MutableMapping[str, Any] | None = None,
+) -> str:
     """:func:`trace` as the one JSON line ``spotter trace`` prints."""
-    return json.dumps(trace(path, max_ticks, main))
+    return json.dumps(trace(path, max_ticks, main, leaves, store))

@@ -8,14 +8,17 @@ nodes from 1 in depth-first pre-order (parent before children, children in order
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 import py_trees
 from py_trees.common import Status
 
 # py_trees status -> BT.CPP NodeStatus (IDLE 0, RUNNING 1, SUCCESS 2, FAILURE 3, SKIPPED 4)
 BT_STATUS = {Status.INVALID: 0, Status.RUNNING: 1, Status.SUCCESS: 2, Status.FAILURE: 3}
+# Python port type -> the name BT.CPP's demangle() gives the C++ type (std::string is special-cased there)
+BTCPP_TYPES = {str: "std::string", float: "double", int: "int", bool: "bool"}
 STATUS_NAMES = {0: "IDLE", 1: "RUNNING", 2: "SUCCESS", 3: "FAILURE", 4: "SKIPPED"}
 
 
@@ -54,8 +57,64 @@ def node_kind(node: py_trees.behaviour.Behaviour) -> str:
         return "Control"
     if isinstance(node, py_trees.decorators.Decorator):
         return "Decorator"
-    # Leaves that command a robot declare a ROLE; the others only check the blackboard.
-    return "Action" if hasattr(node, "ROLE") else "Condition"
+    return leaf_kind(type(node))
+
+
+def leaf_kind(cls: type) -> str:
+    """'Action' or 'Condition' for a leaf class: leaves that command a robot declare a ``ROLE``;
+    the others only check the blackboard."""
+    return "Action" if hasattr(cls, "ROLE") else "Condition"
+
+
+def btcpp_type_name(data_type: object) -> str:
+    """A port's type as BT.CPP's ``demangle`` names the C++ type it would have; other types by
+    their Python name (Groot2 shows the text, it does not interpret it)."""
+    if data_type in BTCPP_TYPES:
+        return BTCPP_TYPES[data_type]
+    if getattr(data_type, "__origin__", None) is not None:
+        return str(data_type)  # e.g. list[str]
+    return getattr(data_type, "__name__", str(data_type))
+
+
+def add_node_model(
+    models: ET.Element, kind: str, reg_id: str, inputs: Mapping[str, Any], outputs: Mapping[str, Any]
+) -> ET.Element:
+    """One node's model as BT.CPP's ``addNodeModelToXML`` writes it: ``<Kind ID=..>`` with an
+    ``input_port``/``output_port`` per port (name, type, default if any, description as text)."""
+    model = ET.SubElement(models, kind, ID=reg_id)
+    for direction, ports in (("input_port", inputs), ("output_port", outputs)):
+        for port_name in sorted(ports):
+            info = ports[port_name]
+            attrs = {"name": port_name, "type": btcpp_type_name(info.data_type)}
+            default = getattr(info, "default_value", None)
+            if direction == "input_port" and default is not None:
+                attrs["default"] = port_text(default)
+            port = ET.SubElement(model, direction, **attrs)
+            if getattr(info, "description", ""):
+                port.text = info.description
+    return model
+
+
+def port_text(value: Any) -> str:
+    """A default as the tree file would write it (BT.CPP: ``toStr``): lists ';'-separated,
+    booleans lower-case."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return ";".join(port_text(v) for v in value)
+    return str(value)
+
+
+def tree_nodes_model_xml(leaves: Mapping[str, type]) -> str:
+    """BT.CPP's ``writeTreeNodesModelXML`` for ``leaves`` (tag -> class): the file Groot2
+    imports as its node palette, models in ID order."""
+    doc = ET.Element("root", BTCPP_format="4")
+    models = ET.SubElement(doc, "TreeNodesModel")
+    for tag in sorted(leaves):
+        cls = leaves[tag]
+        add_node_model(models, leaf_kind(cls), tag, cls.input_ports(), cls.output_ports())
+    ET.indent(doc, space="    ")
+    return ET.tostring(doc, encoding="unicode") + "\n"
 
 
 def main_tree_id(tree_file: Path | None, root: py_trees.behaviour.Behaviour) -> str:
@@ -103,19 +162,12 @@ def tree_xml(root: py_trees.behaviour.Behaviour, tree_id: str) -> str:
         seen.setdefault(registration_id(node), node)
     for reg_id in sorted(seen):
         node = seen[reg_id]
-        model = ET.SubElement(models, node_kind(node), ID=reg_id)
-        for direction, ports in (
-            ("input_port", getattr(node, "INPUT_PORTS", {}) or {}),
-            ("output_port", getattr(node, "OUTPUT_PORTS", {}) or {}),
-        ):
-            for port_name in sorted(ports):
-                info = ports[port_name]
-                attrs = {"name": port_name, "type": getattr(info.data_type, "__name__", str(info.data_type))}
-                default = getattr(info, "default_value", None)
-                if direction == "input_port" and default is not None:
-                    attrs["default"] = str(default)
-                port = ET.SubElement(model, direction, **attrs)
-                if getattr(info, "description", ""):
-                    port.text = info.description
+        add_node_model(
+            models,
+            node_kind(node),
+            reg_id,
+            getattr(node, "INPUT_PORTS", {}) or {},
+            getattr(node, "OUTPUT_PORTS", {}) or {},
+        )
     ET.indent(doc, space="    ")
     return ET.tostring(doc, encoding="unicode") + "\n"

@@ -1,0 +1,164 @@
+"""Which leaves a tree may use: Spotter's own, installed plugins, and ``--leaves`` modules.
+
+A plugin is a module that lists its leaf classes in ``LEAVES`` (a list of classes, or a dict
+tag -> class as :mod:`behaviours.leaves` has), found two ways:
+
+- an installed distribution's entry point in the group ``spotter.leaves``, naming the module
+  (or one leaf class): ``[project.entry-points."spotter.leaves"] doors = "my_pkg.leaves"``;
+- ``--leaves MODULE`` on the command line: an importable module name, or a ``.py`` file
+  (relative to the current directory, else to the tree file's directory).
+
+A leaf's XML tag is its class name, as for the built-in leaves. Each class is checked as the
+built-in ones are built (``cls(name=..., context=...)``, ports declared with
+:mod:`behaviours.ports`); a tag that clashes with a built-in leaf, a BT.CPP node or another
+plugin's leaf is a :class:`UserError`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.metadata
+import importlib.util
+import inspect
+import sys
+import traceback
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from types import ModuleType
+
+from py_trees.ports import BehaviourWithPorts
+
+from behaviours.leaves import LEAVES as BUILTIN_LEAVES
+from behaviours.ports import Port
+from orchestrator.btcpp.build import KINDS, REFUSED, STANDARD
+from orchestrator.errors import UserError
+
+ENTRY_POINT_GROUP = "spotter.leaves"
+RESERVED_TAGS = {*STANDARD, *REFUSED, *KINDS, "SubTree", "BehaviorTree", "TreeNodesModel", "root"}
+
+
+def available_leaves(modules: Sequence[str] = (), tree: str | Path | None = None) -> dict[str, type]:
+    """Built-in leaves, those of every ``spotter.leaves`` entry point, and those of ``modules``.
+
+    Args:
+        modules: ``--leaves`` values: module names or ``.py`` files.
+        tree: the tree file, whose directory a relative ``.py`` path may be beside.
+
+    Raises:
+        UserError: a module that cannot be imported, a leaf class that breaks the rules, or a tag
+            defined twice.
+    """
+    leaves = dict(BUILTIN_LEAVES)
+    origin = {tag: "Spotter's built-in leaves" for tag in leaves}
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        where = f"entry point '{ep.name} = {ep.value}' ({ENTRY_POINT_GROUP})"
+        try:
+            obj = ep.load()
+        except Exception as exc:  # a broken plugin is the user's error, said in one line
+            raise UserError(where, "", f"cannot load it: {_one_line(exc)}") from None
+        _add(leaves, origin, _classes_of(obj, where), where)
+    for spec in modules:
+        module, where = _import(spec, tree)
+        _add(leaves, origin, _classes_of(module, where), where)
+    return leaves
+
+
+def _add(leaves: dict[str, type], origin: dict[str, str], classes: Iterable[type], where: str) -> None:
+    for cls in classes:
+        tag = cls.__name__
+        if tag in origin:
+            raise UserError(where, tag, f"leaf <{tag}> is already defined by {origin[tag]}")
+        if tag in RESERVED_TAGS:
+            raise UserError(where, tag, f"leaf <{tag}> has the name of a BT.CPP node; rename the class")
+        check_leaf_class(cls, where)
+        leaves[tag], origin[tag] = cls, where
+
+
+def check_leaf_class(cls: type, where: str) -> None:
+    """Refuse a class Spotter could not build or validate as it does its own leaves.
+
+    Raises:
+        UserError: not a py_trees behaviour with ports, a constructor without keyword ``name``
+            and ``context``, or a port not declared with :mod:`behaviours.ports`.
+    """
+    tag = getattr(cls, "__name__", repr(cls))
+    if not (inspect.isclass(cls) and issubclass(cls, BehaviourWithPorts)):
+        raise UserError(where, tag, "is not a leaf class (a py_trees.ports.BehaviourWithPorts subclass)")
+    try:
+        inspect.signature(cls).bind(name=tag, context=None)
+    except TypeError as exc:
+        raise UserError(
+            where, tag, f"Spotter builds leaves as {tag}(name=..., context=...), which fails: {exc}"
+        ) from None
+    for direction, ports in (("input", cls.input_ports()), ("output", cls.output_ports())):
+        for port, info in ports.items():
+            if not isinstance(info, Port):
+                raise UserError(
+                    where,
+                    tag,
+                    f"{direction} port '{port}' is a {type(info).__name__}; declare it with "
+                    "behaviours.ports.input_port/output_port (type, default, description with units)",
+                )
+            if port in ("name", "ID") or port.startswith("_") or not port.isidentifier():
+                raise UserError(where, tag, f"{direction} port '{port}' is not a name a BT.CPP port can have")
+
+
+def _classes_of(obj: object, where: str) -> list[type]:
+    if inspect.isclass(obj):
+        return [obj]
+    listed = getattr(obj, "LEAVES", None)
+    if listed is None:
+        raise UserError(where, "", "lists no LEAVES (a list of leaf classes, or a dict tag -> class)")
+    if isinstance(listed, Mapping):
+        for tag, cls in listed.items():
+            if getattr(cls, "__name__", None) != tag:
+                raise UserError(where, "LEAVES", f"tag '{tag}' must be its class's name")
+        return list(listed.values())
+    return list(listed)
+
+
+def _import(spec: str, tree: str | Path | None) -> tuple[ModuleType, str]:
+    """Import a ``--leaves`` value; a ``.py`` file is executed afresh as a module of its own."""
+    if not spec.endswith(".py"):
+        try:
+            return importlib.import_module(spec), f"--leaves {spec}"
+        except ModuleNotFoundError as exc:
+            if exc.name is not None and spec.startswith(exc.name):
+                raise UserError(
+                    f"--leaves {spec}", "", "no such module (give a module on the Python path or a .py file)"
+                ) from None
+            raise UserError(f"--leaves {spec}", "", f"cannot import it: {_one_line(exc)}") from None
+        except Exception as exc:
+            raise UserError(f"--leaves {spec}", "", f"cannot import it: {_one_line(exc)}") from None
+    candidates = [Path(spec)]
+    if tree is not None and not Path(spec).is_absolute():
+        candidates.append(Path(tree).parent / spec)
+    path = next((p for p in candidates if p.is_file()), None)
+    if path is None:
+        raise UserError(spec, "", f"no such leaves file (looked for {', '.join(map(str, candidates))})")
+    path = path.resolve()
+    # One module name per file, so two files with the same name (in different dirs) never mix.
+    name = f"spotter_leaves_{hashlib.sha1(str(path).encode()).hexdigest()[:10]}_{path.stem}"
+    module_spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(module_spec)
+    sys.modules[name] = module  # dataclasses and pickling look classes up by module
+    try:
+        module_spec.loader.exec_module(module)
+    except Exception as exc:
+        del sys.modules[name]
+        line = _line_in(exc, path)
+        raise UserError(str(path), f"line {line}" if line else "", _one_line(exc)) from None
+    return module, str(path)
+
+
+def _line_in(exc: BaseException, path: Path) -> int | None:
+    if isinstance(exc, SyntaxError) and exc.lineno:
+        return exc.lineno
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if Path(f.filename) == path]
+    return frames[-1].lineno if frames else None
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__

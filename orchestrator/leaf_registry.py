@@ -16,6 +16,7 @@ plugin's leaf is a :class:`UserError`.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import importlib.metadata
@@ -23,6 +24,7 @@ import importlib.util
 import inspect
 import sys
 import traceback
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import ModuleType
@@ -54,7 +56,8 @@ def available_leaves(modules: Sequence[str] = (), tree: str | Path | None = None
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
         where = f"entry point '{ep.name} = {ep.value}' ({ENTRY_POINT_GROUP})"
         try:
-            obj = ep.load()
+            with _quiet_py_trees_registry():
+                obj = ep.load()
         except Exception as exc:  # a broken plugin is the user's error, said in one line
             raise UserError(where, "", f"cannot load it: {_one_line(exc)}") from None
         _add(leaves, origin, _classes_of(obj, where), where)
@@ -91,6 +94,11 @@ def check_leaf_class(cls: type, where: str) -> None:
         raise UserError(
             where, tag, f"Spotter builds leaves as {tag}(name=..., context=...), which fails: {exc}"
         ) from None
+    for attr in ("INPUT_PORTS", "OUTPUT_PORTS"):
+        if not isinstance(getattr(cls, attr, None), Mapping):
+            raise UserError(
+                where, tag, f"declares no {attr} (py_trees needs it; write {attr} = {{}} for none)"
+            )
     for direction, ports in (("input", cls.input_ports()), ("output", cls.output_ports())):
         for port, info in ports.items():
             if not isinstance(info, Port):
@@ -144,12 +152,22 @@ def _import(spec: str, tree: str | Path | None) -> tuple[ModuleType, str]:
     module = importlib.util.module_from_spec(module_spec)
     sys.modules[name] = module  # dataclasses and pickling look classes up by module
     try:
-        module_spec.loader.exec_module(module)
+        with _quiet_py_trees_registry():
+            module_spec.loader.exec_module(module)
     except Exception as exc:
         del sys.modules[name]
         line = _line_in(exc, path)
         raise UserError(str(path), f"line {line}" if line else "", _one_line(exc)) from None
     return module, str(path)
+
+
+@contextlib.contextmanager
+def _quiet_py_trees_registry():
+    """py_trees' own tag registry, which Spotter does not use, warns when a class is defined again
+    (a leaves file loaded twice in one process); the clash that matters is checked here."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Ports class tag", category=UserWarning)
+        yield
 
 
 def _line_in(exc: BaseException, path: Path) -> int | None:

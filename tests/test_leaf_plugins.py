@@ -239,3 +239,9 @@ def test_the_readme_leaf_works_as_shown(tmp_path, monkeypatch):
         t = TreeTest(tree, leaves=["my_leaves.py"])
         assert t.run() == outcome
         assert t.feedback("IsNear") == ("near" if outcome == "SUCCESS" else "far")
+
+
+def test_spotter_nodes_adds_the_leaves_of_a_leaves_file(leaves_file, capsys):
+    assert main(["nodes", "--leaves", str(leaves_file)]) == 0
+    out = capsys.readouterr().out
+    assert '<Condition ID="WaitTicks">' in out and '<Action ID="DetectTarget">' in out

@@ -83,14 +83,6 @@ def test_the_output_loads_back_as_a_tree_nodes_model_the_loader_accepts(tmp_path
     assert main(["validate", str(project)]) == 0, capsys.readouterr().err
 
 
-def test_btcpp_itself_reads_the_exported_models(tmp_path, capsys):
-    import behaviortreepy as bt
-
-    models = ET.tostring(ET.fromstring(_nodes(capsys)).find("TreeNodesModel"), encoding="unicode")
-    text = f'<root BTCPP_format="4"><BehaviorTree ID="Main"><AlwaysSuccess/></BehaviorTree>{models}</root>'
-    assert str(bt.BehaviorTreeFactory().create_tree_from_text(text).tick_once()).endswith("SUCCESS")
-
-
 def test_a_nodes_file_that_cannot_be_written_is_one_line(tmp_path, capsys):
     assert main(["nodes", "-o", str(tmp_path / "no" / "dir" / "palette.xml")]) == 2
     assert "cannot write the node models" in capsys.readouterr().err

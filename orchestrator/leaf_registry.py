@@ -8,7 +8,9 @@ tag -> class as :mod:`behaviours.leaves` has), found two ways:
 - ``--leaves MODULE`` on the command line: an importable module name, or a ``.py`` file
   (relative to the current directory, else to the tree file's directory).
 
-A leaf's XML tag is its class name, as for the built-in leaves. Each class is checked as the
+A leaf's XML tag is its class name, as for the built-in leaves; ``NODE_TYPE = "Action"`` (or
+"Condition") says what Groot2's palette shows it as (default: Action when it has a ``ROLE``,
+a robot it commands, else Condition). Each class is checked as the
 built-in ones are built (``cls(name=..., context=...)``, ports declared with
 :mod:`behaviours.ports`); a tag that clashes with a built-in leaf, a BT.CPP node or another
 plugin's leaf is a :class:`UserError`.
@@ -31,6 +33,7 @@ from types import ModuleType
 
 from py_trees.ports import BehaviourWithPorts
 
+from behaviours.context import ROLE_PROTOCOLS
 from behaviours.leaves import LEAVES as BUILTIN_LEAVES
 from behaviours.ports import Port
 from orchestrator.btcpp.build import KINDS, REFUSED, STANDARD
@@ -94,6 +97,10 @@ def check_leaf_class(cls: type, where: str) -> None:
         raise UserError(
             where, tag, f"Spotter builds leaves as {tag}(name=..., context=...), which fails: {exc}"
         ) from None
+    if getattr(cls, "NODE_TYPE", "Action") not in ("Action", "Condition"):
+        raise UserError(where, tag, f"NODE_TYPE='{cls.NODE_TYPE}': expected 'Action' or 'Condition'")
+    if hasattr(cls, "ROLE") and cls.ROLE not in ROLE_PROTOCOLS:
+        raise UserError(where, tag, f"ROLE='{cls.ROLE}': expected one of {', '.join(ROLE_PROTOCOLS)}")
     for attr in ("INPUT_PORTS", "OUTPUT_PORTS"):
         if not isinstance(getattr(cls, attr, None), Mapping):
             raise UserError(

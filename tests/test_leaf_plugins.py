@@ -24,6 +24,8 @@ from behaviours.ports import input_port, output_port
 class WaitTicks(BehaviourWithPorts):
     """RUNNING for ``ticks`` ticks, then SUCCESS, writing how many it waited."""
 
+    NODE_TYPE = "Action"
+
     INPUT_PORTS = {"ticks": input_port(int, 2, "Ticks to wait.", bounds=(0, 100))}
     OUTPUT_PORTS = {"waited": output_port(int, "Ticks waited.")}
 
@@ -163,6 +165,13 @@ def test_a_leaf_without_port_tables_is_refused_saying_what_to_write(tmp_path):
         available_leaves([str(path)])
 
 
+def test_a_leaf_of_a_role_spotter_has_no_drivers_for_is_refused(tmp_path):
+    path = tmp_path / "role.py"
+    path.write_text(WAIT_TICKS.replace('NODE_TYPE = "Action"', 'ROLE = "drone"'))
+    with pytest.raises(UserError, match="ROLE='drone': expected one of monitor, manipulator"):
+        available_leaves([str(path)])
+
+
 def test_a_leaf_spotter_cannot_construct_is_refused(tmp_path):
     path = tmp_path / "noctx.py"
     path.write_text(
@@ -213,7 +222,7 @@ def test_spotter_nodes_lists_an_installed_plugins_leaf(tmp_path, monkeypatch, ca
     _install_plugin(tmp_path, monkeypatch)
     assert main(["nodes"]) == 0
     out = capsys.readouterr().out
-    assert '<Condition ID="WaitTicks">' in out
+    assert '<Action ID="WaitTicks">' in out
     assert '<input_port name="ticks" type="int" default="2">Ticks to wait.</input_port>' in out
     assert '<output_port name="waited" type="int">Ticks waited.</output_port>' in out
 
@@ -244,4 +253,4 @@ def test_the_readme_leaf_works_as_shown(tmp_path, monkeypatch):
 def test_spotter_nodes_adds_the_leaves_of_a_leaves_file(leaves_file, capsys):
     assert main(["nodes", "--leaves", str(leaves_file)]) == 0
     out = capsys.readouterr().out
-    assert '<Condition ID="WaitTicks">' in out and '<Action ID="DetectTarget">' in out
+    assert '<Action ID="WaitTicks">' in out and '<Action ID="DetectTarget">' in out

@@ -61,9 +61,10 @@ def node_kind(node: py_trees.behaviour.Behaviour) -> str:
 
 
 def leaf_kind(cls: type) -> str:
-    """'Action' or 'Condition' for a leaf class: leaves that command a robot declare a ``ROLE``;
-    the others only check the blackboard."""
-    return "Action" if hasattr(cls, "ROLE") else "Condition"
+    """'Action' or 'Condition' for a leaf class: its ``NODE_TYPE`` if it says; else leaves that
+    command a robot (they declare a ``ROLE``) are actions and the others, which only check the
+    blackboard, conditions."""
+    return getattr(cls, "NODE_TYPE", None) or ("Action" if hasattr(cls, "ROLE") else "Condition")
 
 
 def btcpp_type_name(data_type: object) -> str:

@@ -74,9 +74,9 @@ def _add(leaves: dict[str, type], origin: dict[str, str], classes: Iterable[type
     for cls in classes:
         tag = cls.__name__
         if tag in origin:
-            raise UserError(where, tag, f"leaf <{tag}> is already defined by {origin[tag]}")
+            raise _class_error(cls, where, f"is already defined by {origin[tag]}")
         if tag in RESERVED_TAGS:
-            raise UserError(where, tag, f"leaf <{tag}> has the name of a BT.CPP node; rename the class")
+            raise _class_error(cls, where, "has the name of a BT.CPP node; rename the class")
         check_leaf_class(cls, where)
         leaves[tag], origin[tag] = cls, where
 
@@ -90,17 +90,17 @@ def check_leaf_class(cls: type, where: str) -> None:
     """
     tag = getattr(cls, "__name__", repr(cls))
     if not (inspect.isclass(cls) and issubclass(cls, BehaviourWithPorts)):
-        raise UserError(where, tag, "is not a leaf class (a py_trees.ports.BehaviourWithPorts subclass)")
+        raise _class_error(cls, where, "is not a leaf class (a py_trees.ports.BehaviourWithPorts subclass)")
     try:
         inspect.signature(cls).bind(name=tag, context=None)
     except TypeError as exc:
-        raise UserError(
-            where, tag, f"Spotter builds leaves as {tag}(name=..., context=...), which fails: {exc}"
+        raise _class_error(
+            cls, where, f"Spotter builds leaves as {tag}(name=..., context=...), which fails: {exc}"
         ) from None
     if getattr(cls, "NODE_TYPE", "Action") not in ("Action", "Condition"):
-        raise UserError(where, tag, f"NODE_TYPE='{cls.NODE_TYPE}': expected 'Action' or 'Condition'")
+        raise _class_error(cls, where, f"NODE_TYPE='{cls.NODE_TYPE}': expected 'Action' or 'Condition'")
     if hasattr(cls, "ROLE") and cls.ROLE not in ROLE_PROTOCOLS:
-        raise UserError(where, tag, f"ROLE='{cls.ROLE}': expected one of {', '.join(ROLE_PROTOCOLS)}")
+        raise _class_error(cls, where, f"ROLE='{cls.ROLE}': expected one of {', '.join(ROLE_PROTOCOLS)}")
     for attr in ("INPUT_PORTS", "OUTPUT_PORTS"):
         if not isinstance(getattr(cls, attr, None), Mapping):
             raise UserError(
@@ -109,14 +109,29 @@ def check_leaf_class(cls: type, where: str) -> None:
     for direction, ports in (("input", cls.input_ports()), ("output", cls.output_ports())):
         for port, info in ports.items():
             if not isinstance(info, Port):
-                raise UserError(
+                raise _class_error(
+                    cls,
                     where,
-                    tag,
                     f"{direction} port '{port}' is a {type(info).__name__}; declare it with "
                     "behaviours.ports.input_port/output_port (type, default, description with units)",
                 )
             if port in ("name", "ID") or port.startswith("_") or not port.isidentifier():
-                raise UserError(where, tag, f"{direction} port '{port}' is not a name a BT.CPP port can have")
+                raise _class_error(
+                    cls, where, f"{direction} port '{port}' is not a name a BT.CPP port can have"
+                )
+
+
+def _class_error(cls: object, where: str, message: str) -> UserError:
+    """The error about a leaf class, at the class's own file and line when Python knows them."""
+    tag = getattr(cls, "__name__", repr(cls))
+    try:
+        path, line = inspect.getsourcefile(cls), inspect.getsourcelines(cls)[1]
+    except (OSError, TypeError):
+        path, line = None, None
+    if path is None:
+        return UserError(where, tag, f"leaf <{tag}> {message}")
+    via = "" if Path(path) == Path(where) else f" (from {where})"
+    return UserError(path, f"line {line}", f"leaf <{tag}>{via} {message}")
 
 
 def _classes_of(obj: object, where: str) -> list[type]:

@@ -133,8 +133,9 @@ def test_a_leaf_defined_by_two_plugins_is_refused_naming_both(tmp_path, leaves_f
     other.write_text(WAIT_TICKS)
     with pytest.raises(UserError) as err:
         available_leaves([str(leaves_file), str(other)])
-    assert str(err.value).startswith(f"{other.resolve()}:WaitTicks: leaf <WaitTicks> is already defined by")
-    assert str(leaves_file.resolve()) in str(err.value)
+    assert str(err.value) == (
+        f"{other.resolve()}:line 7: leaf <WaitTicks> is already defined by {leaves_file.resolve()}"
+    )
 
 
 def test_a_leaf_with_the_name_of_a_btcpp_node_is_refused(tmp_path):
@@ -254,3 +255,19 @@ def test_spotter_nodes_adds_the_leaves_of_a_leaves_file(leaves_file, capsys):
     assert main(["nodes", "--leaves", str(leaves_file)]) == 0
     out = capsys.readouterr().out
     assert '<Action ID="WaitTicks">' in out and '<Action ID="DetectTarget">' in out
+
+
+def test_a_groot2_project_with_a_plugin_leafs_model_validates_with_its_leaves(tmp_path, leaves_file, capsys):
+    assert main(["nodes", "--leaves", str(leaves_file)]) == 0
+    models = capsys.readouterr().out.split("<TreeNodesModel>")[1].split("</TreeNodesModel>")[0]
+    project = _tree(tmp_path)
+    project.write_text(
+        project.read_text().replace("</root>", f"<TreeNodesModel>{models}</TreeNodesModel></root>")
+    )
+    assert main(["validate", str(project), "--leaves", str(leaves_file)]) == 0
+    capsys.readouterr()
+    assert main(["validate", str(project)]) == 2  # without its leaves, its model is refused
+    assert (
+        'TreeNodesModel declares <Action ID="WaitTicks"> but Spotter has no such leaf'
+        in capsys.readouterr().err
+    )

@@ -172,7 +172,9 @@ class _Builder:
             if mid not in self.leaves:
                 known = ", ".join(sorted(self.leaves)) or "none"
                 raise self.err(
-                    m, f'TreeNodesModel declares <{m.tag} ID="{mid}"> but Spotter has no such leaf ({known})'
+                    m,
+                    f'TreeNodesModel declares <{m.tag} ID="{mid}"> but Spotter has no such leaf ({known}; '
+                    "leaves of your own: --leaves MODULE)",
                 )
             ports = self.leaves[mid].port_names
             for port in m.children:
@@ -247,7 +249,7 @@ class _Builder:
             raise self.err(
                 x,
                 f"unknown node <{type_id}>: expected a BT.CPP standard node (Sequence, Fallback, Parallel, "
-                f"Script, ...), a SubTree or a leaf ({known})",
+                f"Script, ...), a SubTree or a leaf ({known}; leaves of your own: --leaves MODULE)",
             )
         hook = getattr(node, "_btcpp_before_tick", None)
         node._btcpp = n.BtState(

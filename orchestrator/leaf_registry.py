@@ -152,9 +152,10 @@ def _import(spec: str, tree: str | Path | None) -> tuple[ModuleType, str]:
     """Import a ``--leaves`` value; a ``.py`` file is executed afresh as a module of its own."""
     if not spec.endswith(".py"):
         try:
-            return importlib.import_module(spec), f"--leaves {spec}"
+            with _quiet_py_trees_registry():
+                return importlib.import_module(spec), f"--leaves {spec}"
         except ModuleNotFoundError as exc:
-            if exc.name is not None and spec.startswith(exc.name):
+            if exc.name is not None and (spec + ".").startswith(exc.name + "."):
                 raise UserError(
                     f"--leaves {spec}", "", "no such module (give a module on the Python path or a .py file)"
                 ) from None

@@ -271,3 +271,23 @@ def test_a_groot2_project_with_a_plugin_leafs_model_validates_with_its_leaves(tm
         'TreeNodesModel declares <Action ID="WaitTicks"> but Spotter has no such leaf'
         in capsys.readouterr().err
     )
+
+
+def test_leaves_may_be_an_importable_module_by_name(tmp_path, monkeypatch):
+    (tmp_path / "lib" / "shop_leaves").mkdir(parents=True)
+    (tmp_path / "lib" / "shop_leaves" / "__init__.py").write_text(WAIT_TICKS)
+    monkeypatch.syspath_prepend(str(tmp_path / "lib"))
+    monkeypatch.delitem(sys.modules, "shop_leaves", raising=False)
+    t = TreeTest(_tree(tmp_path), leaves=["shop_leaves"])
+    assert t.run() == "SUCCESS"
+
+
+def test_a_module_whose_own_import_fails_says_what_it_lacks(tmp_path, monkeypatch, capsys):
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "needy_leaves.py").write_text("import needy_missing_dependency\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "lib"))
+    assert main(["validate", str(_tree(tmp_path)), "--leaves", "needy_leaves"]) == 2
+    err = capsys.readouterr().err
+    assert (
+        "--leaves needy_leaves: cannot import it: ModuleNotFoundError: No module named 'needy_missing" in err
+    )

@@ -64,7 +64,7 @@ def available_leaves(modules: Sequence[str] = (), tree: str | Path | None = None
         except Exception as exc:  # a broken plugin is the user's error, said in one line
             raise UserError(where, "", f"cannot load it: {_one_line(exc)}") from None
         _add(leaves, origin, _classes_of(obj, where), where)
-    for spec in modules:
+    for spec in dict.fromkeys(modules):  # the same module given twice is one module
         module, where = _import(spec, tree)
         _add(leaves, origin, _classes_of(module, where), where)
     return leaves
@@ -72,6 +72,8 @@ def available_leaves(modules: Sequence[str] = (), tree: str | Path | None = None
 
 def _add(leaves: dict[str, type], origin: dict[str, str], classes: Iterable[type], where: str) -> None:
     for cls in classes:
+        if not inspect.isclass(cls):
+            raise UserError(where, "LEAVES", f"{cls!r} is not a leaf class")
         tag = cls.__name__
         if tag in origin:
             raise _class_error(cls, where, f"is already defined by {origin[tag]}")
@@ -103,8 +105,8 @@ def check_leaf_class(cls: type, where: str) -> None:
         raise _class_error(cls, where, f"ROLE='{cls.ROLE}': expected one of {', '.join(ROLE_PROTOCOLS)}")
     for attr in ("INPUT_PORTS", "OUTPUT_PORTS"):
         if not isinstance(getattr(cls, attr, None), Mapping):
-            raise UserError(
-                where, tag, f"declares no {attr} (py_trees needs it; write {attr} = {{}} for none)"
+            raise _class_error(
+                cls, where, f"declares no {attr} (py_trees needs it; write {attr} = {{}} for none)"
             )
     for direction, ports in (("input", cls.input_ports()), ("output", cls.output_ports())):
         for port, info in ports.items():

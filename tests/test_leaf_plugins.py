@@ -161,7 +161,8 @@ def test_a_leaf_without_port_tables_is_refused_saying_what_to_write(tmp_path):
     path = tmp_path / "noout.py"
     path.write_text(WAIT_TICKS.replace('OUTPUT_PORTS = {"waited": output_port(int, "Ticks waited.")}', ""))
     with pytest.raises(
-        UserError, match=r"WaitTicks: declares no OUTPUT_PORTS .*write OUTPUT_PORTS = \{\} for none"
+        UserError,
+        match=r"line 7: leaf <WaitTicks> declares no OUTPUT_PORTS .*write OUTPUT_PORTS = \{\} for none",
     ):
         available_leaves([str(path)])
 

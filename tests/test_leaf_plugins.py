@@ -292,3 +292,8 @@ def test_a_module_whose_own_import_fails_says_what_it_lacks(tmp_path, monkeypatc
     assert (
         "--leaves needy_leaves: cannot import it: ModuleNotFoundError: No module named 'needy_missing" in err
     )
+
+
+def test_spotter_show_draws_a_tree_with_a_plugin_leaf(tmp_path, leaves_file, capsys):
+    assert main(["show", str(_tree(tmp_path)), "--leaves", str(leaves_file)]) == 0
+    assert "main.wait" in capsys.readouterr().out

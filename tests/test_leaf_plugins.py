@@ -297,3 +297,11 @@ def test_a_module_whose_own_import_fails_says_what_it_lacks(tmp_path, monkeypatc
 def test_spotter_show_draws_a_tree_with_a_plugin_leaf(tmp_path, leaves_file, capsys):
     assert main(["show", str(_tree(tmp_path)), "--leaves", str(leaves_file)]) == 0
     assert "main.wait" in capsys.readouterr().out
+
+
+def test_a_missing_leaves_file_names_where_it_was_looked_for(tmp_path, capsys):
+    tree = _tree(tmp_path)
+    assert main(["validate", str(tree), "--leaves", "nowhere.py"]) == 2
+    assert f"nowhere.py: no such leaves file (looked for nowhere.py, {tmp_path / 'nowhere.py'})" in (
+        capsys.readouterr().err
+    )

@@ -236,7 +236,9 @@ def _leaf_events(tree_file, record):
     from tests.stub_tree import SIM_LAB
 
     site = load_site(SIM_LAB)
-    result = worlds.run_on_stub(load_run_tree(tree_file, site), site, 0, record_dir=record, rate_hz=0.0)
+    tree = load_run_tree(tree_file, site)
+    tree.context.statistics_in_background = False  # the same ticks in both runs, to compare them
+    result = worlds.run_on_stub(tree, site, 0, record_dir=record, rate_hz=0.0)
     events = [json.loads(line) for line in (record / "events.jsonl").read_text().splitlines()]
     leaves = [
         (e["tick"], e["node"].split(".")[-1], e["status"])

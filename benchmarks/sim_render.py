@@ -121,11 +121,13 @@ def main() -> None:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     scene = load_scene(SCENE)
     print(
-        f"paper_lab, monitor camera 1 m from the bottle, {N} views, one core, malloc tuning {'on' if tune else 'off'}"
+        f"paper_lab, monitor camera 1 m from the bottle, {N} views, one core, malloc tuning "
+        f"{'on' if tune else 'off'}"
     )
     print("ms/frame as median (10th percentile); frames/s from the median")
     print(
-        f"{'mode':>9} | {'render ms':>13} | {'read ms':>13} | {'chain ms':>13} | {'render fps':>10} | {'read fps':>8} | {'chain fps':>9}"
+        f"{'mode':>9} | {'render ms':>13} | {'read ms':>13} | {'chain ms':>13} | "
+        f"{'render fps':>10} | {'read fps':>8} | {'chain fps':>9}"
     )
     for w, h, fx in MODES:
         r = bench(scene, w, h, fx, tune)

@@ -121,7 +121,8 @@ def main() -> None:
     print(f"{'bare put -> subscriber, one way':58s} {_stats(arrivals)}")
     print(f"{'agent state stream, one way (stamp -> callback)':58s} {_stats(states)}")
     print(
-        f"ratio agent/bare command round trip (median): {statistics.median(cmd) / statistics.median(bare):.1f}x"
+        f"ratio agent/bare command round trip (median): "
+        f"{statistics.median(cmd) / statistics.median(bare):.1f}x"
     )
 
 

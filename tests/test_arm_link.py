@@ -111,7 +111,10 @@ def test_messages_serialise_as_ros1_fixed_arrays():
 
 
 def test_md5_ignores_comments_and_spacing_like_genmsg():
-    with_comments = "float32[6] vel # [mrad/s]\n\nfloat32[6]   angle # [mrad]\nuint32 msg_ctr # for detecting missed messages\n"
+    with_comments = (
+        "float32[6] vel # [mrad/s]\n\nfloat32[6]   angle # [mrad]\nuint32 msg_ctr # for "
+        "detecting missed messages\n"
+    )
     assert rs.ros_md5(with_comments) == rs.JOINT_CMD_MD5
     assert rs.ros_md5("float32[6] angle\nfloat32[6] vel") != rs.ros_md5("float32[6] vel\nfloat32[6] angle")
 

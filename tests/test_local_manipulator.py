@@ -1,4 +1,5 @@
-"""LocalManipulatorDriver: grasp and place through the arm and base links, against the firmware stand-ins over real ptys.
+"""LocalManipulatorDriver: grasp and place through the arm and base links, against the firmware
+stand-ins over real ptys.
 
 A tiny test world gives the arm firmware its gripper contact callback: an object of a given
 width whose centre is between the fingers when the tool point is within 1 cm of it.

@@ -1,4 +1,5 @@
-"""Serial link to the AMIR 740 arm controller: the :class:`ArmLink` interface and its rosserial implementation.
+"""Serial link to the AMIR 740 arm controller: the :class:`ArmLink` interface and its rosserial
+implementation.
 
 The link is used from the robot agent's worker thread, never from the tick loop, so its
 calls may block, but every blocking call takes a timeout and returns or raises within it.
@@ -95,7 +96,11 @@ class LinkStats:
 
 
 def check_channel_targets(angles_rad: Sequence[float]) -> np.ndarray:
-    """Validate six channel targets against the limits; raises ``kin.UnreachableError`` naming the violations."""
+    """Validate six channel targets against the limits.
+
+    Raises:
+        kin.UnreachableError: naming the violations.
+    """
     q = np.asarray(angles_rad, dtype=float).reshape(-1)
     if q.shape != (NUM_CHANNELS,):
         raise ValueError(f"expected {NUM_CHANNELS} targets (J1..J5, gripper) in radians, got {q.shape[0]}")
@@ -331,7 +336,8 @@ class RosserialArmLink(ArmLink):
             if found is None
         ]
         raise ArmLinkTimeout(
-            f"arm controller on {self.port_name} did not announce {', '.join(missing)} within {timeout_s:.2f} s "
+            f"arm controller on {self.port_name} did not announce {', '.join(missing)} "
+            f"within {timeout_s:.2f} s "
             f"({self.attempts} topic requests; {self._decoder_summary()})"
         )
 
@@ -562,5 +568,6 @@ class RosserialArmLink(ArmLink):
         if info.message_type != expected_type or info.md5sum != expected_md5:
             raise NegotiationError(
                 f"{info.topic_name}: device offers {info.message_type} (md5 {info.md5sum}), "
-                f"expected {expected_type} (md5 {expected_md5}); firmware and driver message definitions differ"
+                f"expected {expected_type} (md5 {expected_md5}); "
+                "firmware and driver message definitions differ"
             )

@@ -96,7 +96,8 @@ class SoftwareCamera:
         """
         if colour_bgr.shape != (self._h, self._w, 3) or colour_bgr.dtype != np.uint8:
             raise ValueError(
-                f"SoftwareCamera.push: colour must be ({self._h}, {self._w}, 3) uint8, got {colour_bgr.shape} {colour_bgr.dtype}"
+                f"SoftwareCamera.push: colour must be ({self._h}, {self._w}, 3) uint8, got "
+                f"{colour_bgr.shape} {colour_bgr.dtype}"
             )
         if depth_m.shape != (self._h, self._w):
             raise ValueError(

@@ -149,7 +149,8 @@ class LinkBaseMotion:
                 if time.monotonic() > deadline:
                     raise CommandFailed(
                         f"base did not reach the target within {timeout_s:.1f} s: {e_pos * 100:.1f} cm and "
-                        f"{math.degrees(abs(e_yaw)):.1f}° away (tolerances {self.position_tolerance_m * 100:.1f} cm, "
+                        f"{math.degrees(abs(e_yaw)):.1f}° away (tolerances "
+                        f"{self.position_tolerance_m * 100:.1f} cm, "
                         f"{math.degrees(self.heading_tolerance_rad):.1f}°)"
                     )
                 vx, vy, wz = self._twist(ex_g, ey_g, e_yaw, odom.yaw_rad)

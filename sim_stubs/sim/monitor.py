@@ -56,7 +56,8 @@ class SimMonitor:
     ) -> None:
         if detector not in DETECTORS:
             raise ValueError(
-                f"perception.detector '{detector}' cannot run in the simulation; expected one of {', '.join(DETECTORS)}"
+                f"perception.detector '{detector}' cannot run in the simulation; expected one of "
+                f"{', '.join(DETECTORS)}"
             )
         self.name, self.world, self.scene, self.camera_to_base = name, world, scene, camera_to_base
         self.base = SimBase(
@@ -68,7 +69,8 @@ class SimMonitor:
             on_true_pose=lambda p: world.report_pose(name, p),
         )
         self.camera = SimCamera(scene, self._snapshot, noise=True, seed=seed)
-        # The camera is fixed on the base and the floor is flat: the table plane is the same in the camera frame at every pose.
+        # The camera is fixed on the base and the floor is flat: the table plane is the same in
+        # the camera frame at every pose.
         plane = support_plane(camera_in_world(start, camera_to_base), support_height_m)
         frame_id = f"{name}/camera"
         det = (

@@ -130,7 +130,10 @@ class WorldState:
                 best_miss = min(best_miss, math.hypot(d[0], d[1]))
             if best is None:
                 return GripResult(
-                    reason=f"no object between the fingers (nearest centre {best_miss * 100:.1f} cm from the tool point)"
+                    reason=(
+                        f"no object between the fingers (nearest centre {best_miss * 100:.1f} cm "
+                        f"from the tool point)"
+                    )
                 )
             obj, width = best
             obj.held_by = robot

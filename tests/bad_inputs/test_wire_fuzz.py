@@ -152,7 +152,8 @@ def test_non_finite_move_base_is_refused_naming_the_field_and_the_robot_does_not
     for number in ("NaN", "Infinity", "-Infinity", "1e400"):
         payload = (
             f'{{"goal_id": "nan-{number.strip("-")}{len(number)}", "args": {{"target": '
-            f'{{"frame_id": "map", "x_m": {number}, "y_m": 1.0, "yaw_rad": 0.0}}}}, "run_id": "{_RUN["run_id"]}"}}'
+            f'{{"frame_id": "map", "x_m": {number}, "y_m": 1.0, "yaw_rad": 0.0}}}}, '
+            f'"run_id": "{_RUN["run_id"]}"}}'
         ).encode()
         ok, text = _ask(session, "monitor", "move_base", payload)
         assert not ok, text

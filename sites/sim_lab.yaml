@@ -25,8 +25,12 @@ placement_spots:
   A: {x_m: 1.2, y_m: 0.0, z_m: 0.25}
   B: {x_m: 1.2, y_m: 0.8, z_m: 0.25}
 calibration:
-  # The paper's threshold. `spotter calibrate --sim` (seed 0, bottle, 0/30/60/90 deg, 1000 samples)
-  # measured D = 1.26e6, 5.29e5, 2.05e5, 4.07e5 cm^-6 here and suggested 7.1e5: the same scale.
+  # The paper's threshold, kept. `spotter calibrate --sim` (seed 0, bottle, 0/30/60/90 deg, 1000
+  # samples, measured with the policy of cooperative_pick_place.xml node 'find_view':
+  # covariance=robust canonical=true effective_n=true tails=true) now measures D = 1.94e8, 2.04e8,
+  # 1.87e8, 4.23e8 cm^-6 and suggests 2.68e8: the full-extent cuboid fit made every view of the
+  # bottle about 100x more repeatable than the visible-surface fit the 1e6 was chosen against, so
+  # here every view passes 1e6. Set 2.68e8 to make the confident tree search for the best view.
   d_threshold_cm6: 1.0e+6  # the sign makes it a number in YAML 1.1 readers too (PyYAML), not only 1.2 (editors)
 zenoh:
   prefix: spotter

@@ -224,6 +224,12 @@ def _stub_scenario(name: str, **kwargs):
         scenario.objects = [*scenario.objects, StubObject("cup", 1.2, 0.8, 0.295, 0.08, 0.08, 0.09)]
     elif name == "target_absent":  # no bottle anywhere
         scenario.objects = [o for o in scenario.objects if o.label != "bottle"]
+    elif name == "low_d":  # every view ten times worse than the paper's: none reaches 1e6 cm^-6
+        scenario.d_profile = {angle: d / 10 for angle, d in scenario.d_profile.items()}
+    elif name == "frozen_frames":  # the camera stream stops: one frame's estimate repeated
+        scenario.frozen_frames = True
+    elif name == "object_moved":  # bumped 15 cm along x after the sweep, as the grasp arrives
+        scenario.moved_at_grasp_m = (0.15, 0.0)
     return scenario
 
 

@@ -206,7 +206,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     a.add_argument(
         "--stub-scenario",
-        choices=("paper_lab", "both_spots_occupied", "target_absent"),
+        choices=(
+            "paper_lab",
+            "both_spots_occupied",
+            "target_absent",
+            "low_d",
+            "frozen_frames",
+            "object_moved",
+        ),
         default="paper_lab",
         help="--stub: the scripted world (fault suite variants)",
     )

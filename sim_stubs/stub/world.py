@@ -76,6 +76,10 @@ class StubScenario:
             a view gets the value of the nearest listed angle; ``math.inf`` repeats one sample
             (an estimator that does not vary, as on a frozen stream).
         default_d: D for views when ``d_profile`` is empty, cm^-6.
+        frozen_frames: the camera stream is frozen: every shape sample repeats one frame's
+            estimate (stamps still advance, as when a driver keeps handing out its last frame).
+        moved_at_grasp_m: (dx, dy) in metres, global frame: the object nearest the first grasp's
+            aim is displaced by this much when that grasp arrives (moved after the sweep).
         grasp_failure: when set, grasps fail with this reason.
         grasp_failure_times: how many grasps fail that way (None: all of them).
         delays: polls per command.
@@ -88,6 +92,8 @@ class StubScenario:
     camera_to_base: Pose
     d_profile: Mapping[float, float] = field(default_factory=dict)
     default_d: float = 1.0e4
+    frozen_frames: bool = False
+    moved_at_grasp_m: tuple[float, float] | None = None
     grasp_failure: str = ""
     grasp_failure_times: int | None = None
     delays: StubDelays = field(default_factory=StubDelays)
@@ -218,10 +224,11 @@ class StubMonitor(_StubRobot):
             sigma_m = d ** (-1.0 / 6.0) / 100.0  # isotropic: det(S) = sigma_cm^6 = 1/D
             rng = self.world.rng
             dims = np.array([target.length_m, target.width_m, target.height_m])
-            samples = dims + rng.normal(0.0, sigma_m, size=(n, 3))
+            rows = 1 if self.world.scenario.frozen_frames else n  # frozen: one frame repeated
+            samples = np.resize(dims + rng.normal(0.0, sigma_m, size=(rows, 3)), (n, 3))
             T = self._T_Gc()
             c = frames.transform_point(target.centre, T, "camera").as_array()
-            centres = c + rng.normal(0.0, sigma_m, size=(n, 3))
+            centres = np.resize(c + rng.normal(0.0, sigma_m, size=(rows, 3)), (n, 3))
             d_cam = T[:3, :3] @ np.array([math.cos(target.yaw_rad), math.sin(target.yaw_rad), 0.0])
             yaw = math.atan2(d_cam[2], d_cam[0])
             return CommandResult(
@@ -285,8 +292,16 @@ class StubManipulator(_StubRobot):
 
     GRIPPER_OPENING_M = GRIPPER_MAX_OPENING_M
     failed_grasps = 0
+    grasps = 0
 
     def grasp(self, command: GraspCommand) -> StubHandle:
+        moved = self.world.scenario.moved_at_grasp_m
+        self.grasps += 1
+        if moved is not None and self.grasps == 1:
+            aim = frames.transform_point(command.object_centre, frames.matrix_from_pose(self.pose), "map")
+            obj = min(self.world.on_table(), key=lambda o: math.hypot(o.x_m - aim.x_m, o.y_m - aim.y_m))
+            obj.x_m, obj.y_m = obj.x_m + moved[0], obj.y_m + moved[1]
+
         def run() -> CommandResult:
             sc = self.world.scenario
             if sc.grasp_failure and (
@@ -303,7 +318,10 @@ class StubManipulator(_StubRobot):
             if error > clearance:
                 return CommandResult(
                     state=CommandState.FAILED,
-                    reason=f"missed: aim {error * 100:.1f} cm off, clearance {clearance * 100:.1f} cm",
+                    reason=(
+                        f"missed: nothing between the fingers (nearest object {error * 100:.1f} cm "
+                        f"from the aim, clearance {clearance * 100:.1f} cm)"
+                    ),
                 )
             self.world.held = obj
             return CommandResult(state=OK)

@@ -25,6 +25,7 @@ from orchestrator.site import load_site
 from tests.zenoh_processes import REPO, Proc, free_port, start_agent, start_router, write_site
 
 TREE = str(REPO / "trees" / "paper_original.xml")
+CONFIDENT_TREE = str(REPO / "trees" / "cooperative_pick_place.xml")
 LEASE_S = 1.0
 FULL = os.environ.get("SPOTTER_FAULTS") == "full"
 
@@ -44,7 +45,7 @@ class Lab:
     orch: Proc | None = None
 
     def start(
-        self, monitor_args=(), manipulator_args=(), orchestrator_args=(), shared_world_args=None
+        self, monitor_args=(), manipulator_args=(), orchestrator_args=(), shared_world_args=None, tree=TREE
     ) -> None:
         """Agents as processes (one per robot; or, with ``shared_world_args``, one process serving
         both robots in one stub world, so the monitor sees what the manipulator placed)."""
@@ -61,7 +62,7 @@ class Lab:
         self.orch = Proc(
             [
                 "run",
-                TREE,
+                tree,
                 "--site",
                 str(self.site),
                 "--record",
@@ -266,3 +267,72 @@ def test_an_absent_target_fails_detection_and_moves_nothing(lab):
     assert "detect_target" in lab.report()["failure_reason"]
     for agent in lab.agents.values():
         assert "move_base accepted" not in agent.text()
+
+
+@case(sample=True)
+def test_no_view_over_the_threshold_fails_the_paper_tree_naming_the_best_lower_bound(lab):
+    """Expected: FAILURE at sweep_viewpoints naming the best view's lower 95 % bound (every view
+    ten times below the paper's D profile, so none reaches 1e6 cm^-6), no grasp sent, both
+    robots stopped."""
+    scenario = ("--stub-scenario", "low_d")
+    lab.start(monitor_args=scenario, manipulator_args=scenario)
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    report = lab.report()
+    reason = report["failure_reason"]
+    assert "sweep_viewpoints" in reason
+    assert "no view of 36 decided above D >= 1e+06; best lower 95% bound" in reason
+    assert reason.endswith("at 70 deg"), reason  # the profile's peak, 3e5 cm^-6
+    assert report["outcome"] == "FAILURE" and report["viewpoints_visited"] == 36
+    assert "grasp accepted" not in lab.agents["manipulator"].text()
+    for agent in lab.agents.values():
+        agent.wait_for("stop accepted", timeout_s=5)
+
+
+@case(sample=True)
+def test_no_view_over_the_threshold_sends_the_confident_tree_to_the_best_view_and_a_careful_grasp(lab):
+    """Expected: SUCCESS with threshold_met false at the view of the highest lower bound; the
+    careful (wider margin) grasp, not the confident one, picks the object; placement verified."""
+    lab.start(shared_world_args=("--stub-scenario", "low_d"), tree=CONFIDENT_TREE)
+    assert lab.orch.wait(60) == 0, lab.orch.text()
+    report = lab.report()
+    assert report["outcome"] == "SUCCESS" and report["verified"] is True
+    chosen = report["chosen_viewpoint"]
+    assert chosen["threshold_met"] is False
+    assert not any(v["above_threshold"] for v in report["viewpoints"])
+    best = max(report["viewpoints"], key=lambda v: v["ci95"][0])
+    assert chosen["alpha_deg"] == best["alpha_deg"]
+    statuses = {e["node"].rsplit(".", 1)[-1]: e["status"] for e in lab.events() if e.get("type") == "status"}
+    assert statuses["careful_grasp"] == "SUCCESS" and statuses["view_met_threshold"] == "FAILURE"
+
+
+@case(sample=True)
+def test_frames_that_stop_make_every_view_degenerate_and_fail_naming_a_frozen_stream(lab):
+    """Expected: FAILURE at the sweep naming a frozen camera stream, every view recorded
+    'degenerate' (the best-view fallback has nothing to go back to), no grasp, robots stopped."""
+    scenario = ("--stub-scenario", "frozen_frames")
+    lab.start(monitor_args=scenario, manipulator_args=scenario, tree=CONFIDENT_TREE)
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    report = lab.report()
+    reason = report["failure_reason"]
+    assert "find_view" in reason and "is the camera stream frozen?" in reason, reason
+    views = report["viewpoints"]
+    assert views and all(v["decision"] == "degenerate" for v in views)
+    assert "grasp accepted" not in lab.agents["manipulator"].text()
+    for agent in lab.agents.values():
+        agent.wait_for("stop accepted", timeout_s=5)
+
+
+@case(sample=True)
+def test_an_object_moved_between_sweep_and_grasp_fails_the_grasp_with_nothing_between_the_fingers(lab):
+    """Expected: FAILURE at grasp_short_edge: the gripper closed on nothing (the bottle was
+    moved 15 cm as the grasp arrived); nothing placed; both robots stopped."""
+    scenario = ("--stub-scenario", "object_moved")
+    lab.start(monitor_args=scenario, manipulator_args=scenario)
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    report = lab.report()
+    reason = report["failure_reason"]
+    assert "grasp_short_edge" in reason and "nothing between the fingers" in reason, reason
+    assert "nearest object 15.0 cm from the aim" in reason
+    assert "place accepted" not in lab.agents["manipulator"].text()
+    for agent in lab.agents.values():
+        agent.wait_for("stop accepted", timeout_s=5)

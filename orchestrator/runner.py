@@ -87,7 +87,8 @@ def run_tree(
         extra_report: keys added to report.json (mode, seed, site...).
         on_tick: called after each tick with (tick, root, status-change events, report).
         health_check: called before each tick; a non-empty answer (e.g. a robot vanished)
-            halts the tree, stops every robot and fails the run with that reason.
+            halts the tree, stops every robot and fails the run with that reason. Also asked
+            when the tree fails, so a leaf's failure is reported after the loss that caused it.
         groot_port: serve the tree's status over ZeroMQ on this port (and port + 1) as BT.CPP's
             Groot2Publisher does, for Groot2 and btview.
 
@@ -136,6 +137,10 @@ def run_tree(
                 outcome = root.status.value
                 if root.status is Status.FAILURE:
                     reason = failure_reasons(root)
+                    # A leaf often fails from a lost robot or process before the next health
+                    # check would say so; the cause goes first, the leaf's symptom after it.
+                    if problem := (health_check() if health_check is not None else ""):
+                        reason = f"{problem} (then {reason})"
                     _stop_robots(drivers)  # a failed task leaves no robot moving
                 break
             if timeout_s is not None and time.time() - started > timeout_s:

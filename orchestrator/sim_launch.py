@@ -161,6 +161,21 @@ class SimProcesses:
                     )
                 time.sleep(0.05)
 
+    def lost(self) -> str:
+        """'' while every process runs, else which exited and how (names its log): a run's
+        health check, since a dead world otherwise shows only as some driver's odd error."""
+        dead = []
+        for name, p, log in self.procs:
+            code = p.poll()
+            if code is None:
+                continue
+            what = {"world": "world (spotter sim-world)", "router": "router (spotter router)"}.get(
+                name, f"agent of robot '{name}' (spotter agent)"
+            )
+            how = f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
+            dead.append(f"simulated {what} exited ({how}); its log: {log}")
+        return "; ".join(dead)
+
     def stop(self) -> None:
         """Agents first (they cancel goals and stop their robots), then the world, then the router."""
         order = {"router": 2, "world": 1}

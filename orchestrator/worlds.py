@@ -180,7 +180,7 @@ def run_on_zenoh(
             tree,
             site=site,
             drivers=fleet.clients,
-            health_check=fleet.health,
+            health_check=(lambda: _joined(processes.lost(), fleet.health())) if sim else fleet.health,
             extra_report=extra,
             **run_kwargs,
         )
@@ -188,6 +188,10 @@ def run_on_zenoh(
     if sim is not None:
         add_ground_truth(result, sim.scene)
     return result
+
+
+def _joined(*problems: str) -> str:
+    return "; ".join(p for p in problems if p)
 
 
 def _early_record(

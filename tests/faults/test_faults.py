@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -336,3 +337,54 @@ def test_an_object_moved_between_sweep_and_grasp_fails_the_grasp_with_nothing_be
     assert "place accepted" not in lab.agents["manipulator"].text()
     for agent in lab.agents.values():
         agent.wait_for("stop accepted", timeout_s=5)
+
+
+# -- the simulated world killed (the real simulation: slow, full suite only) ------------------
+def _pids_of_run(record: Path) -> list[int]:
+    """Processes whose command line names this run's record directory (its sim children)."""
+    out = subprocess.run(
+        ["pgrep", "-f", f"orchestrator.cli .*--site {record}/"], capture_output=True, text=True
+    )
+    return [int(pid) for pid in out.stdout.split()]
+
+
+@pytest.mark.parametrize(
+    "stage", [pytest.param("find_view", marks=case()), pytest.param("grasp", marks=case())]
+)
+def test_killing_the_simulated_world_mid_run_fails_the_run_naming_it_and_leaves_no_process(tmp_path, stage):
+    """Expected (`spotter run --sim`, sim-world SIGKILLed at a stage): FAILURE within 2 s naming the
+    simulated world and the signal, exit 1 within 30 s, both robots' stop accepted, and no
+    process of the run left."""
+    rec = tmp_path / "rec"
+    run = Proc(
+        ["run", CONFIDENT_TREE, "--sim", "--record", str(rec), "--rate", "50", "--quiet"],
+        tmp_path / "run.log",
+    )
+    lab = Lab(tmp_path, rec / "sim-site.yaml", None, procs=[run], orch=run)  # events and report of rec/
+    try:
+        lab.wait_stage(stage, timeout_s=120)
+        world = subprocess.run(
+            ["pgrep", "-f", f"orchestrator.cli sim-world --site {rec}/"], capture_output=True, text=True
+        ).stdout.split()
+        assert len(world) == 1, world
+        t0 = time.time()
+        os.kill(int(world[0]), signal.SIGKILL)
+        assert run.wait(30) == 1, run.text()
+        elapsed = lab.ended_at() - t0
+        print(
+            f"sim-world killed at {stage}: run failed {elapsed:.2f} s later, "
+            f"exited {time.time() - t0:.2f} s later"
+        )
+        assert elapsed < 2.0
+        report = json.loads((rec / "report.json").read_text())
+        assert report["outcome"] == "FAILURE"
+        assert report["failure_reason"].startswith(
+            "simulated world (spotter sim-world) exited (killed by SIGKILL)"
+        )
+        for robot in ("monitor", "manipulator"):
+            assert "stop accepted" in (rec / f"sim-{robot}.log").read_text(), robot
+        assert _pids_of_run(rec) == []
+    finally:
+        for pid in _pids_of_run(rec):
+            os.kill(pid, signal.SIGKILL)
+        run.close()

@@ -78,6 +78,26 @@ def test_failed_run_exits_1_with_the_reason_in_the_report(tmp_path):
     assert report["failure_reason"] == "paper_original.grasp_short_edge: grasping failed: gripper jammed"
 
 
+def test_a_loss_seen_only_when_the_tree_fails_is_named_before_the_leaf_it_broke(tmp_path):
+    """The world dies during the grasp: the leaf fails before the next pre-tick health check."""
+    world = StubWorld(paper_lab_scenario(grasp_failure="arm link error"))
+    lost = []
+
+    def health() -> str:
+        if world.manipulator.failed_grasps:  # true from the grasp's failure on
+            lost.append(True)
+            return "simulated world (spotter sim-world) exited (killed by SIGKILL)"
+        return ""
+
+    _, result = _run(tmp_path, world, health_check=health)
+    assert lost, "the health check was asked after the leaf failed"
+    assert result.report["failure_reason"] == (
+        "simulated world (spotter sim-world) exited (killed by SIGKILL) "
+        "(then paper_original.grasp_short_edge: grasping failed: arm link error)"
+    )
+    assert world.monitor.stopped and world.manipulator.stopped
+
+
 def test_interrupt_terminates_running_leaves_cancels_commands_and_still_records(tmp_path):
     world = StubWorld(paper_lab_scenario(delays=StubDelays(move=1000)))
 

@@ -270,7 +270,9 @@ def test_an_absent_target_fails_detection_and_moves_nothing(lab):
         assert "move_base accepted" not in agent.text()
 
 
-@case(sample=True)
+# 36 views at 1000 samples: about 9 s alone, more on a loaded machine, so the full suite only
+# (tests/test_paper_tree_ticks.py checks the same wording tick by tick in CI).
+@case()
 def test_no_view_over_the_threshold_fails_the_paper_tree_naming_the_best_lower_bound(lab):
     """Expected: FAILURE at sweep_viewpoints naming the best view's lower 95 % bound (every view
     ten times below the paper's D profile, so none reaches 1e6 cm^-6), no grasp sent, both

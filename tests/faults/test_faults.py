@@ -1,6 +1,8 @@
 """Fault suite: stub agents, a router and the orchestrator as processes over real Zenoh, one
 fault injected per case (a process killed or frozen at a stage, replies dropped or late, a
-world where the task cannot succeed). Each case states what is expected and checks it.
+world where the task cannot succeed: no view good enough, frames that stop, the object moved
+before the grasp). The simulated world killed mid-run uses `spotter run --sim` itself. Each
+case states what is expected and checks it.
 
 CI runs a bounded sample (cases marked ``sample``); ``make faults`` runs them all
 (SPOTTER_FAULTS=full). Motions are made long with ``--stub-move-polls`` / ``--stub-grasp-polls``

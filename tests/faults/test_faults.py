@@ -1,6 +1,8 @@
 """Fault suite: stub agents, a router and the orchestrator as processes over real Zenoh, one
 fault injected per case (a process killed or frozen at a stage, replies dropped or late, a
-world where the task cannot succeed). Each case states what is expected and checks it.
+world where the task cannot succeed: no view good enough, frames that stop, the object moved
+before the grasp). The simulated world killed mid-run uses `spotter run --sim` itself. Each
+case states what is expected and checks it.
 
 CI runs a bounded sample (cases marked ``sample``); ``make faults`` runs them all
 (SPOTTER_FAULTS=full). Motions are made long with ``--stub-move-polls`` / ``--stub-grasp-polls``
@@ -12,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +28,7 @@ from orchestrator.site import load_site
 from tests.zenoh_processes import REPO, Proc, free_port, start_agent, start_router, write_site
 
 TREE = str(REPO / "trees" / "paper_original.xml")
+CONFIDENT_TREE = str(REPO / "trees" / "cooperative_pick_place.xml")
 LEASE_S = 1.0
 FULL = os.environ.get("SPOTTER_FAULTS") == "full"
 
@@ -44,7 +48,7 @@ class Lab:
     orch: Proc | None = None
 
     def start(
-        self, monitor_args=(), manipulator_args=(), orchestrator_args=(), shared_world_args=None
+        self, monitor_args=(), manipulator_args=(), orchestrator_args=(), shared_world_args=None, tree=TREE
     ) -> None:
         """Agents as processes (one per robot; or, with ``shared_world_args``, one process serving
         both robots in one stub world, so the monitor sees what the manipulator placed)."""
@@ -61,7 +65,7 @@ class Lab:
         self.orch = Proc(
             [
                 "run",
-                TREE,
+                tree,
                 "--site",
                 str(self.site),
                 "--record",
@@ -266,3 +270,125 @@ def test_an_absent_target_fails_detection_and_moves_nothing(lab):
     assert "detect_target" in lab.report()["failure_reason"]
     for agent in lab.agents.values():
         assert "move_base accepted" not in agent.text()
+
+
+# 36 views at 1000 samples: about 9 s alone, more on a loaded machine, so the full suite only
+# (tests/test_paper_tree_ticks.py checks the same wording tick by tick in CI).
+@case()
+def test_no_view_over_the_threshold_fails_the_paper_tree_naming_the_best_lower_bound(lab):
+    """Expected: FAILURE at sweep_viewpoints naming the best view's lower 95 % bound (every view
+    ten times below the paper's D profile, so none reaches 1e6 cm^-6), no grasp sent, both
+    robots stopped."""
+    scenario = ("--stub-scenario", "low_d")
+    lab.start(monitor_args=scenario, manipulator_args=scenario)
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    report = lab.report()
+    reason = report["failure_reason"]
+    assert "sweep_viewpoints" in reason
+    assert "no view of 36 decided above D >= 1e+06; best lower 95% bound" in reason
+    assert reason.endswith("at 70 deg"), reason  # the profile's peak, 3e5 cm^-6
+    assert report["outcome"] == "FAILURE" and report["viewpoints_visited"] == 36
+    assert "grasp accepted" not in lab.agents["manipulator"].text()
+    for agent in lab.agents.values():
+        agent.wait_for("stop accepted", timeout_s=5)
+
+
+@case(sample=True)
+def test_no_view_over_the_threshold_sends_the_confident_tree_to_the_best_view_and_a_careful_grasp(lab):
+    """Expected: SUCCESS with threshold_met false at the view of the highest lower bound; the
+    careful (wider margin) grasp, not the confident one, picks the object; placement verified."""
+    lab.start(shared_world_args=("--stub-scenario", "low_d"), tree=CONFIDENT_TREE)
+    assert lab.orch.wait(60) == 0, lab.orch.text()
+    report = lab.report()
+    assert report["outcome"] == "SUCCESS" and report["verified"] is True
+    chosen = report["chosen_viewpoint"]
+    assert chosen["threshold_met"] is False
+    assert not any(v["above_threshold"] for v in report["viewpoints"])
+    best = max(report["viewpoints"], key=lambda v: v["ci95"][0])
+    assert chosen["alpha_deg"] == best["alpha_deg"]
+    statuses = {e["node"].rsplit(".", 1)[-1]: e["status"] for e in lab.events() if e.get("type") == "status"}
+    assert statuses["careful_grasp"] == "SUCCESS" and statuses["view_met_threshold"] == "FAILURE"
+
+
+@case(sample=True)
+def test_frames_that_stop_make_every_view_degenerate_and_fail_naming_a_frozen_stream(lab):
+    """Expected: FAILURE at the sweep naming a frozen camera stream, every view recorded
+    'degenerate' (the best-view fallback has nothing to go back to), no grasp, robots stopped."""
+    scenario = ("--stub-scenario", "frozen_frames")
+    lab.start(monitor_args=scenario, manipulator_args=scenario, tree=CONFIDENT_TREE)
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    report = lab.report()
+    reason = report["failure_reason"]
+    assert "find_view" in reason and "is the camera stream frozen?" in reason, reason
+    views = report["viewpoints"]
+    assert views and all(v["decision"] == "degenerate" for v in views)
+    assert "grasp accepted" not in lab.agents["manipulator"].text()
+    for agent in lab.agents.values():
+        agent.wait_for("stop accepted", timeout_s=5)
+
+
+@case(sample=True)
+def test_an_object_moved_between_sweep_and_grasp_fails_the_grasp_with_nothing_between_the_fingers(lab):
+    """Expected: FAILURE at grasp_short_edge: the gripper closed on nothing (the bottle was
+    moved 15 cm as the grasp arrived); nothing placed; both robots stopped."""
+    scenario = ("--stub-scenario", "object_moved")
+    lab.start(monitor_args=scenario, manipulator_args=scenario)
+    assert lab.orch.wait(60) == 1, lab.orch.text()
+    report = lab.report()
+    reason = report["failure_reason"]
+    assert "grasp_short_edge" in reason and "nothing between the fingers" in reason, reason
+    assert "nearest object 15.0 cm from the aim" in reason
+    assert "place accepted" not in lab.agents["manipulator"].text()
+    for agent in lab.agents.values():
+        agent.wait_for("stop accepted", timeout_s=5)
+
+
+# -- the simulated world killed (the real simulation: slow, full suite only) ------------------
+def _pids_of_run(record: Path) -> list[int]:
+    """Processes whose command line names this run's record directory (its sim children)."""
+    out = subprocess.run(
+        ["pgrep", "-f", f"orchestrator.cli .*--site {record}/"], capture_output=True, text=True
+    )
+    return [int(pid) for pid in out.stdout.split()]
+
+
+@pytest.mark.parametrize(
+    "stage", [pytest.param("find_view", marks=case()), pytest.param("grasp", marks=case())]
+)
+def test_killing_the_simulated_world_mid_run_fails_the_run_naming_it_and_leaves_no_process(tmp_path, stage):
+    """Expected (`spotter run --sim`, sim-world SIGKILLed at a stage): FAILURE within 2 s naming the
+    simulated world and the signal, exit 1 within 30 s, both robots' stop accepted, and no
+    process of the run left."""
+    rec = tmp_path / "rec"
+    run = Proc(
+        ["run", CONFIDENT_TREE, "--sim", "--record", str(rec), "--rate", "50", "--quiet"],
+        tmp_path / "run.log",
+    )
+    lab = Lab(tmp_path, rec / "sim-site.yaml", None, procs=[run], orch=run)  # events and report of rec/
+    try:
+        lab.wait_stage(stage, timeout_s=120)
+        world = subprocess.run(
+            ["pgrep", "-f", f"orchestrator.cli sim-world --site {rec}/"], capture_output=True, text=True
+        ).stdout.split()
+        assert len(world) == 1, world
+        t0 = time.time()
+        os.kill(int(world[0]), signal.SIGKILL)
+        assert run.wait(30) == 1, run.text()
+        elapsed = lab.ended_at() - t0
+        print(
+            f"sim-world killed at {stage}: run failed {elapsed:.2f} s later, "
+            f"exited {time.time() - t0:.2f} s later"
+        )
+        assert elapsed < 2.0
+        report = json.loads((rec / "report.json").read_text())
+        assert report["outcome"] == "FAILURE"
+        assert report["failure_reason"].startswith(
+            "simulated world (spotter sim-world) exited (killed by SIGKILL)"
+        )
+        for robot in ("monitor", "manipulator"):
+            assert "stop accepted" in (rec / f"sim-{robot}.log").read_text(), robot
+        assert _pids_of_run(rec) == []
+    finally:
+        for pid in _pids_of_run(rec):
+            os.kill(pid, signal.SIGKILL)
+        run.close()

@@ -13,6 +13,9 @@ undecided rate, mean and 90th-percentile samples, coverage of the reported 95 % 
 the D of the core, see ``behaviours.viewpoint.assessment``; the header prints its ratio to
 the covariance's D); calibration uses the same estimator.
 
+The tick table of issue 14 (median, p99 and max tick time of the confident tree on the stub and
+sim worlds, statistics on the worker against inline) is ``benchmarks/tick_times.py``.
+
 Part 1, for true D / threshold in {1/10, 1/5, 1/2, 2, 5, 10}: mean and 95th-percentile
 samples to a decision, error rate (wrong side) and undecided rate, for
   paper    n = 1000, point estimate 1/det(S) > threshold,

@@ -1,10 +1,15 @@
 """Heavy tails and outliers: the robust D is the sample D on Gaussian data, and the rates hold."""
 
+import dataclasses
+import math
+
 import numpy as np
 
+from behaviours.viewpoint.assessment import assess_view
 from behaviours.viewpoint.d_interval import interval_from_log_det
 from behaviours.viewpoint.look_statistic import elliptical_kappa, look_statistic
 from behaviours.viewpoint.optimality import criteria_from_samples
+from orchestrator.calibrate import DEFAULT_POLICY_TREE, tree_policy
 from tests.decision_streams import TRUE_D_CM6, max_rate, policy_d, stream
 
 TRIALS = 300
@@ -49,3 +54,31 @@ def test_bounds_hold_their_5_percent_on_multivariate_t5_samples():
         low += ci.ci_low > truth
         high += ci.ci_high < truth
     assert low / TRIALS <= max_rate(0.05, TRIALS) and high / TRIALS <= max_rate(0.05, TRIALS)
+
+
+def test_the_tail_diagnostic_sees_t5_tails_at_the_first_valid_look_and_keeps_its_level_on_gaussians():
+    # At n = 22 the limit s.d. of Mardia's b2 is 1.5x its exact finite-n s.d.: a test with the limit
+    # rejected t5 samples about 1 time in 5 there, where the sequential rule makes its first decisions.
+    rng = np.random.default_rng(16)
+    gauss = np.mean([elliptical_kappa(stream(rng, "iid", 22) * 100) > 0.0 for _ in range(TRIALS)])
+    t5 = np.mean([elliptical_kappa(stream(rng, "t5", 22) * 100) > 0.0 for _ in range(TRIALS)])
+    assert gauss <= max_rate(0.05, TRIALS) and t5 > 0.35
+
+
+def test_the_tree_policy_rarely_decides_the_wrong_side_of_the_indifference_boundary_on_t5_frames():
+    # The tree's setting on multivariate t (5 dof) frames at both indifference boundaries, pooled:
+    # the wrong-side rate must stay at or under 5 % (binomial tolerance, 1 % false alarm).
+    policy, _ = tree_policy(DEFAULT_POLICY_TREE)
+    truth = policy_d("t5", policy.covariance)
+    rng = np.random.default_rng(17)
+    trials, wrong = 300, 0
+    for ratio in (1.0 / math.sqrt(2.0), math.sqrt(2.0)):
+        judged = dataclasses.replace(policy, threshold=truth / ratio)
+        for _ in range(trials):
+            x = stream(rng, "t5", 1000)
+            yaws = np.full(len(x), 0.3)
+            n = judged.next_batch(0)
+            while (verdict := assess_view(judged, x[:n], yaws[:n])) is None:
+                n += judged.next_batch(n)
+            wrong += verdict.decision != "undecided" and verdict.above != (ratio > 1.0)
+    assert wrong / (2 * trials) <= max_rate(0.05, 2 * trials, p_false_alarm=0.01)

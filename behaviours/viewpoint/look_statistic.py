@@ -42,7 +42,7 @@ from behaviours.viewpoint.shape_samples import DegenerateSamples, covariance_mat
 VALID_TAU_FACTOR = 8.0  # a look needs n >= this x tau_upper samples (see the module docstring)
 RHO_CONFIDENCE = 0.95  # one-sided level of the upper bound of rho that gates a look
 RHO_MAX = 0.995
-KURTOSIS_TEST = 0.01  # one-sided level of the test for heavier-than-Gaussian tails
+KURTOSIS_TEST = 0.05  # one-sided level of the test for heavier-than-Gaussian tails
 KURTOSIS_SE = 2.0  # standard errors above its estimate at which kappa is taken
 
 
@@ -60,6 +60,9 @@ class LookStatistic:
         rho_upper: Its one-sided 95 % upper bound (0 if not estimated).
         tau_upper: Integrated autocorrelation time (1 + rho_upper) / (1 - rho_upper), samples.
         kappa: Elliptical kurtosis parameter of the samples used (0: Gaussian).
+        n_bias: Sample size whose Gaussian pivot mean is the bias of log det S (<= n_used,
+            >= n_eff): heavy tails widen the pivot by 1 + kappa (k + 2) / 2 but shift its mean
+            only by about 1 + kappa, so centring the bounds at n_eff would move D down.
         valid: False when there are too few samples for the dependence correction.
         reason: Why the look is not valid ('' when it is).
         cov: The (corrected) covariance, (unit)^2 of the scaled samples (cm^2), or None.
@@ -76,6 +79,7 @@ class LookStatistic:
     valid: bool
     reason: str = ""
     cov: np.ndarray | None = field(default=None, compare=False, repr=False)
+    n_bias: float = 0.0
 
 
 def ar1_rho(series: np.ndarray) -> tuple[float, float]:
@@ -112,10 +116,13 @@ def mean_variance_factor(rho: float, n: int) -> float:
 def elliptical_kappa(x: np.ndarray) -> float:
     """Elliptical kurtosis parameter kappa of the samples, as a tail diagnostic (0: Gaussian tails).
 
-    Mardia's b2 (mean of squared Mahalanobis^2) is tested against its Gaussian value
-    k (k + 2) (n - 1) / (n + 1) with s.d. sqrt(8 k (k + 2) / n) (Mardia 1974). Unless the
-    test rejects at ``KURTOSIS_TEST`` (one-sided), kappa = 0, so Gaussian samples lose no
-    efficiency. When it rejects, kappa is taken at one empirical standard error above its
+    Mardia's b2 (mean of squared Mahalanobis^2) is tested against its exact finite-n Gaussian
+    mean k (k + 2) (n - 1) / (n + 1) and variance (Mardia 1974). Unless the test rejects at
+    ``KURTOSIS_TEST`` (one-sided 5 %: at the first looks, n = 22-50, a t5 sample that passes
+    the test looks Gaussian only because it drew a tight core, so its D is too high; a
+    stricter level let the rule accept 8 % of t5 views at the indifference boundary), kappa = 0,
+    so most Gaussian looks lose no efficiency. When it rejects, kappa is taken at
+    ``KURTOSIS_SE`` empirical standard errors above its
     estimate b2 / E[b2] - 1: the estimate is itself heavy-tailed and usually low at small n
     (the fourth moment of a t with 5 dof exists, its eighth does not), so an upper value
     keeps the interval from being too narrow.
@@ -128,7 +135,19 @@ def elliptical_kappa(x: np.ndarray) -> float:
     d4 = np.einsum("ij,ij->i", d @ np.linalg.inv(s), d) ** 2
     gauss = k * (k + 2.0) * (n - 1.0) / (n + 1.0)
     b2 = float(np.mean(d4))
-    if (b2 - gauss) / math.sqrt(8.0 * k * (k + 2.0) / n) < stats.norm.isf(KURTOSIS_TEST):
+    # The exact finite-n variance of b2 under normality (Mardia 1974), not its limit 8k(k+2)/n:
+    # at n = 22 the limit's s.d. is 1.5x too large, so the test barely rejected t5 samples at the
+    # first looks, where the sequential rule's wrong decisions on heavy tails were made.
+    var = (
+        8.0
+        * k
+        * (k + 2.0)
+        * (n - 3.0)
+        * (n - k - 1.0)
+        * (n - k + 1.0)
+        / ((n + 1.0) ** 2 * (n + 3.0) * (n + 5.0))
+    )
+    if (b2 - gauss) / math.sqrt(var) < stats.norm.isf(KURTOSIS_TEST):
         return 0.0
     return max(b2 + KURTOSIS_SE * float(np.std(d4)) / math.sqrt(n), 0.0) / gauss - 1.0
 
@@ -202,6 +221,11 @@ def look_statistic(
     if sign <= 0:
         raise DegenerateSamples("sample covariance is singular: the samples do not vary in some direction")
     kappa = elliptical_kappa(kept) if tails else 0.0
+    # Second-order (delta-method) bias of log det S: -(1/2) E tr((Sigma^-1 S - I)^2), whose
+    # elliptical value is the Gaussian one times 1 + kappa; its variance grows by 1 + kappa (k + 2) / 2.
+    n_bias = float(min(max(n_eff / (1.0 + kappa), k + 1.0), m))
     n_eff /= 1.0 + kappa * (k + 2.0) / 2.0
     n_eff = float(min(max(n_eff, k + 1.0), m))
-    return LookStatistic(float(log_det), n, m, n_eff, rho, rho_up, tau_up, kappa, valid, reason, cov)
+    return LookStatistic(
+        float(log_det), n, m, n_eff, rho, rho_up, tau_up, kappa, valid, reason, cov, max(n_bias, n_eff)
+    )

@@ -238,10 +238,14 @@ class SequentialDRule:
         b = simultaneous_level(self.schedule, 3, self.beta, lower=False)
         return max(a, self.alpha / j), max(b, self.beta / j)
 
-    def _bounds_q(self, n_pivot: float, k: int) -> tuple[float, float]:
+    def _bounds_q(self, n_pivot: float, k: int, n_bias: float | None = None) -> tuple[float, float]:
+        """Quantiles of log det S - log det Sigma: spread of the pivot at ``n_pivot``, mean at ``n_bias``."""
         # Cached inside log_det_pivot_quantiles, so this is a dictionary look-up per look.
         lo, hi = log_det_pivot_quantiles(n_pivot, k, (self.alpha_per_look, 1.0 - self.beta_per_look))
-        return float(lo), float(hi)
+        shift = 0.0
+        if n_bias is not None and n_bias > n_pivot:
+            shift = log_det_pivot_mean(n_bias, k) - log_det_pivot_mean(n_pivot, k)
+        return float(lo) + shift, float(hi) + shift
 
     def next_n(self, n_so_far: int) -> int:
         """How many more samples to collect before the next look (0 at or past the cap)."""
@@ -277,14 +281,15 @@ class SequentialDRule:
             x, _ = canonicalise(x, np.asarray(yaws_rad, dtype=float)[:n_j])
         stat = look_statistic(x, self.unit_scale, self.covariance, self.use_effective_n, self.tails)
         n_pivot = stat.n_eff
-        q_lo, q_hi = self._bounds_q(n_pivot, x.shape[1])
+        n_bias = stat.n_bias or n_pivot
+        q_lo, q_hi = self._bounds_q(n_pivot, x.shape[1], n_bias)
         log_d = -stat.log_det_s
         log_t, log_delta = math.log(self.threshold_d), math.log(self.indifference)
         above, below = log_d + q_lo > log_t - log_delta, log_d + q_hi < log_t + log_delta
         if not stat.valid:  # too few samples to correct for the correlation: no decision yet
             above = below = False
         if above and below:  # only possible inside the indifference zone (delta > 1)
-            above = log_d + log_det_pivot_mean(n_pivot, x.shape[1]) > log_t
+            above = log_d + log_det_pivot_mean(n_bias, x.shape[1]) > log_t
             below = not above
         if above:
             decision = Decision.ABOVE

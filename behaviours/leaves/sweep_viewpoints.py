@@ -54,6 +54,10 @@ class SweepViewpoints(RobotLeaf):
     with ``threshold_met`` true. When none is: ``on_no_view='fail'`` fails; ``'best_view'``
     drives back to the view with the highest lower 95 % bound of D and succeeds with
     ``threshold_met`` false (best effort), so the tree can decide what to do.
+
+    Each view's statistics run on the leaf's worker thread, polled like a robot command
+    (phase ASSESSING), so a tick never waits for a covariance or an interval; with
+    ``LeafContext.statistics_in_background`` false they run in the tick that asks (tests).
     """
 
     ROLE = "monitor"

@@ -88,26 +88,11 @@ def _scene(path: Path):
 
 def serve_world(args: argparse.Namespace) -> int:
     """The simulated world: ground truth served over Zenoh to the agents' simulated hardware."""
-    from sim_stubs.sim.world import SimObject, WorldState
+    from sim_stubs.sim.inprocess_world import build_world
     from sim_stubs.sim.world_server import WorldServer
 
     site, scene = load_site(args.site), _scene(args.scene)
-    objects = [
-        SimObject(
-            name=c.name,
-            label=c.label,
-            shape=c.shape,
-            length_m=c.length_m,
-            width_m=c.width_m,
-            height_m=c.height_m,
-            x_m=s.x_m,
-            y_m=s.y_m,
-            z_m=s.z_m,
-            yaw_rad=s.yaw_rad,
-            colour_bgr=c.colour_bgr,
-        )
-        for c, s in zip(scene.objects, scene.initial_states())
-    ]
+    world = build_world(scene)
     done = _until_signalled()
     z = site.zenoh
     if z.auth is not None and z.auth.world is None:
@@ -118,9 +103,9 @@ def serve_world(args: argparse.Namespace) -> int:
     if session is None:
         return 0
     with session:
-        server = WorldServer(session, WorldState(objects, {}), prefix=site.zenoh.prefix)
+        server = WorldServer(session, world, prefix=site.zenoh.prefix)
         print(
-            f"spotter sim-world: serving scene {scene.name} ({len(objects)} objects, seed {args.seed})",
+            f"spotter sim-world: serving scene {scene.name} ({len(scene.objects)} objects, seed {args.seed})",
             flush=True,
         )
         done.wait()

@@ -351,16 +351,25 @@ def _trace(args: argparse.Namespace) -> int:
 def _nodes(args: argparse.Namespace) -> int:
     from orchestrator.groot.tree_xml import tree_nodes_model_xml
 
-    text = tree_nodes_model_xml(_leaves(args))
-    if args.output is None:
-        sys.stdout.write(text)
-        return 0
-    try:
-        args.output.write_text(text)
-    except OSError as exc:
-        raise UserError(str(args.output), "", f"cannot write the node models: {exc.strerror}") from None
-    print(f"spotter: node models written to {args.output} (Groot2: import them into the palette)")
+    _write_or_print(tree_nodes_model_xml(_leaves(args)), args.output, "node models")
+    if args.output is not None:
+        print(f"spotter: node models written to {args.output} (Groot2: import them into the palette)")
     return 0
+
+
+def _write_or_print(text: str, output: Path | None, what: str) -> None:
+    """``text`` to ``output``, or to stdout without one.
+
+    Raises:
+        UserError: the file cannot be written.
+    """
+    if output is None:
+        sys.stdout.write(text)
+        return
+    try:
+        output.write_text(text)
+    except OSError as exc:
+        raise UserError(str(output), "", f"cannot write the {what}: {exc.strerror}") from None
 
 
 def _show(args: argparse.Namespace) -> int:
@@ -534,14 +543,9 @@ def _schema(args: argparse.Namespace) -> int:
             text = old[: old.index(BEGIN)] + field_tables() + old[old.index(END) + len(END) :]
     else:
         text = json.dumps(site_schema(), indent=2) + "\n"
-    if args.output is None:
-        sys.stdout.write(text)
-        return 0
-    try:
-        args.output.write_text(text)
-    except OSError as exc:
-        raise UserError(str(args.output), "", f"cannot write the schema: {exc.strerror}") from None
-    print(f"spotter: {args.format} schema written to {args.output}")
+    _write_or_print(text, args.output, "schema")
+    if args.output is not None:
+        print(f"spotter: {args.format} schema written to {args.output}")
     return 0
 
 

@@ -1,5 +1,6 @@
-"""The simulated world in the caller's process: ground truth from a scene, and the
-WorldClient methods over it without Zenoh (for experiments that tick leaves in one process)."""
+"""Ground truth from a scene (also what `spotter sim-world` serves), and the WorldClient
+methods over it in the caller's process, without Zenoh (for experiments that tick leaves in one
+process)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from sim_stubs.sim.world_server import GripRequest, ReleaseRequest
 
 
 def build_world(scene: Scene) -> WorldState:
-    """Ground truth from the scene (the logic of orchestrator.agent_process.serve_world)."""
+    """Ground truth from the scene: its objects at their initial poses (the world server serves
+    the same state over Zenoh)."""
     objects = [
         SimObject(
             name=c.name,

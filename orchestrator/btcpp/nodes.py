@@ -303,9 +303,17 @@ def convert(raw: str, typ: type) -> Any:
 # ---------------------------------------------------------------- controls
 
 
-class Sequence(BtNode):
-    """BT.CPP ``Sequence``: a failure restarts from the first child."""
+class _InOrder(BtNode):
+    """Children one after another, resuming where the last tick stopped (BT.CPP's
+    ``SequenceNode`` and ``FallbackNode``, which differ only in the status that ends them).
 
+    ``STOP_ON`` ends the node at once (FAILURE for a sequence, SUCCESS for a fallback); the
+    other advances to the next child; all done gives ``ELSE``, all skipped SKIPPED. ``MEMORY``
+    keeps the place after ``STOP_ON`` and on halt; ``ASYNC`` (and ``MEMORY``) return RUNNING
+    after a child that finished from IDLE, as BT.CPP does so the tree can wake up again.
+    """
+
+    STOP_ON, ELSE = FAILURE, SUCCESS
     MEMORY = False
     ASYNC = False
 
@@ -324,18 +332,16 @@ class Sequence(BtNode):
             s = execute_tick(child)
             if s == RUNNING:
                 return RUNNING
-            if s == FAILURE:
+            if s == self.STOP_ON:
                 if self.MEMORY:
                     for c in self.children[self.current :]:
                         halt_child(c)
                 else:
                     self.reset_children()
                     self.current = 0
-                return FAILURE
-            if s == SUCCESS:
+                return s
+            if s == self.ELSE:
                 self.current += 1
-                # BT.CPP returns RUNNING here to let the tree wake up again (tick loops with a
-                # wake-up signal are always set up by BT.CPP's Tree).
                 if (self.MEMORY or self.ASYNC) and prev == IDLE and self.current < n:
                     return RUNNING
             elif s == SKIPPED:
@@ -345,13 +351,17 @@ class Sequence(BtNode):
         if self.current == n:
             self.reset_children()
             self.current, self.skipped = 0, 0
-        return SKIPPED if all_skipped else SUCCESS
+        return SKIPPED if all_skipped else self.ELSE
 
     def bt_halt(self) -> None:
         if not self.MEMORY:
             self.current = 0
             self.skipped = 0
         super().bt_halt()
+
+
+class Sequence(_InOrder):
+    """BT.CPP ``Sequence``: a failure restarts from the first child."""
 
 
 class SequenceWithMemory(Sequence):
@@ -364,46 +374,10 @@ class AsyncSequence(Sequence):
     ASYNC = True
 
 
-class Fallback(BtNode):
-    """BT.CPP ``Fallback``."""
+class Fallback(_InOrder):
+    """BT.CPP ``Fallback``: a success restarts from the first child."""
 
-    ASYNC = False
-
-    def __init__(self, name: str, **kw) -> None:
-        super().__init__(name, **kw)
-        self.current, self.skipped = 0, 0
-
-    def bt_tick(self) -> str:
-        n = len(self.children)
-        if status_of(self) not in (RUNNING, SUCCESS, FAILURE):
-            self.skipped = 0
-        set_status(self, RUNNING)
-        while self.current < n:
-            child = self.children[self.current]
-            prev = status_of(child)
-            s = execute_tick(child)
-            if s == RUNNING:
-                return RUNNING
-            if s == SUCCESS:
-                self.reset_children()
-                self.current = 0
-                return SUCCESS
-            if s == FAILURE:
-                self.current += 1
-                if self.ASYNC and prev == IDLE and self.current < n:
-                    return RUNNING
-            elif s == SKIPPED:
-                self.current += 1
-                self.skipped += 1
-        all_skipped = self.skipped == n
-        if self.current == n:
-            self.reset_children()
-            self.current, self.skipped = 0, 0
-        return SKIPPED if all_skipped else FAILURE
-
-    def bt_halt(self) -> None:
-        self.current, self.skipped = 0, 0
-        super().bt_halt()
+    STOP_ON, ELSE = SUCCESS, FAILURE
 
 
 class AsyncFallback(Fallback):

@@ -47,6 +47,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from behaviours.viewpoint.assessment import ViewPolicy, assess_view  # noqa: E402
+from behaviours.viewpoint.look_statistic import calibrated_kappa  # noqa: E402
 from behaviours.viewpoint.optimality import criteria_from_samples  # noqa: E402
 from behaviours.viewpoint.search_plan import (  # noqa: E402
     best_view,
@@ -54,6 +55,7 @@ from behaviours.viewpoint.search_plan import (  # noqa: E402
     fold_beta,
     plan_view_angles,
 )
+from behaviours.viewpoint.shape_samples import canonicalise  # noqa: E402
 from behaviours.viewpoint.stopping_rule import Decision, LookResult, SequentialDRule  # noqa: E402
 from behaviours.viewpoint.view_record import ViewRecord, ViewStatistics  # noqa: E402
 from orchestrator.calibrate import DEFAULT_POLICY_TREE, tree_policy  # noqa: E402
@@ -263,6 +265,19 @@ def policy_true_d(kind: str, covariance: str) -> float:
     return float(criteria_from_samples(x, covariance).d_optimality)
 
 
+@functools.cache
+def stream_tail_kappa(kind: str, covariance: str) -> float:
+    """The tail kappa ``spotter calibrate`` would write for stream ``kind``: the mean of
+    :func:`calibrated_kappa` over 4 views of 1000 frames (canonical order applied, as the
+    calibration tree does), each its own draw."""
+    rng = np.random.default_rng(4242)
+    values = []
+    for _ in range(4):
+        x, yaws = draw_stream(rng, kind)
+        values.append(calibrated_kappa(canonicalise(x, yaws)[0], covariance))
+    return float(np.mean(values))
+
+
 def run_policy(policy: ViewPolicy, x: np.ndarray, yaws: np.ndarray):
     n = 0
     while True:
@@ -274,10 +289,11 @@ def run_policy(policy: ViewPolicy, x: np.ndarray, yaws: np.ndarray):
 
 def production_cell(task):
     """(policy kwargs, stream, ratio, trials, seed) -> (n, wrong side, undecided, interval covers)."""
-    kwargs, kind, ratio, trials, seed = task
+    kwargs, kind, ratio, trials, seed, calibrated = task
     rng = np.random.default_rng(seed)
     true_d = policy_true_d(kind, kwargs["covariance"])
-    policy = ViewPolicy(**{**kwargs, "threshold": true_d / ratio})
+    kappa = stream_tail_kappa(kind, kwargs["covariance"]) if calibrated else 0.0
+    policy = ViewPolicy(**{**kwargs, "threshold": true_d / ratio, "tail_kappa": kappa})
     out = []
     for _ in range(trials):
         x, yaws = draw_stream(rng, kind)
@@ -294,24 +310,30 @@ def production_cell(task):
     return np.array(out, dtype=float)
 
 
+# Rows of the production table: every stream with the tail kappa calibrated on it (as the site
+# would be), and heavy tails once more without calibration (tail_kappa 0), where only the
+# per-look backstop acts.
+PROD_ROWS = tuple((kind, True) for kind in STREAMS) + (("t5", False),)
+
+
 def production_table(trials: int, seed: int, pool: Pool, tree: Path = DEFAULT_POLICY_TREE) -> None:
     policy, source = tree_policy(tree)
     kwargs = {f.name: getattr(policy, f.name) for f in dataclasses.fields(policy)}
     tasks = [
-        (kwargs, kind, ratio, trials, seed + 7919 * i + j)
-        for i, kind in enumerate(STREAMS)
+        (kwargs, kind, ratio, trials, seed + 7919 * STREAMS.index(kind) + j, calibrated)
+        for kind, calibrated in PROD_ROWS
         for j, ratio in enumerate(PROD_RATIOS)
     ]
     t0 = time.perf_counter()
     res = pool.map(production_cell, tasks)
-    shown = {k: v for k, v in kwargs.items() if k != "threshold"}
+    shown = {k: v for k, v in kwargs.items() if k not in ("threshold", "tail_kappa")}
     print(
         f"\n== production policy of {source} ({trials} trials per cell, {time.perf_counter() - t0:.0f} s): "
-        f"{shown}"
+        f"{shown}; tail_kappa calibrated per stream (4 views x 1000 frames) unless 'uncal'"
     )
     ratios = " ".join(f"{r:>7.3g}" for r in PROD_RATIOS)
-    print(f"{'stream':8s} {'metric':10s} {ratios}    D_policy/D_cov")
-    for i, kind in enumerate(STREAMS):
+    print(f"{'stream':11s} {'metric':10s} {ratios}    D_policy/D_cov  tail_kappa")
+    for i, (kind, calibrated) in enumerate(PROD_ROWS):
         cells = res[i * len(PROD_RATIOS) : (i + 1) * len(PROD_RATIOS)]
         rows = {
             "wrong": [f"{c[:, 1].mean():7.3f}" for c in cells],
@@ -320,10 +342,14 @@ def production_table(trials: int, seed: int, pool: Pool, tree: Path = DEFAULT_PO
             "p90 n": [f"{np.percentile(c[:, 0], 90):7.0f}" for c in cells],
             "ci95 cov": [f"{c[:, 3].mean():7.3f}" for c in cells],
         }
+        label = kind if calibrated else f"{kind} uncal"
+        kappa = stream_tail_kappa(kind, kwargs["covariance"]) if calibrated else 0.0
         for m, (metric, row) in enumerate(rows.items()):
-            ratio = policy_true_d(kind, kwargs["covariance"]) / TRUE_D_CM6 if m == 0 else None
-            tail = f"    {ratio:.3g}" if ratio is not None else ""
-            print(f"{kind:8s} {metric:10s} " + " ".join(row) + tail)
+            tail = ""
+            if m == 0:
+                d_ratio = policy_true_d(kind, kwargs["covariance"]) / TRUE_D_CM6
+                tail = f"    {d_ratio:<15.3g} {kappa:.3g}"
+            print(f"{label:11s} {metric:10s} " + " ".join(row) + tail)
     # Binomial 95 % upper bound of a 5 % rate with this many trials, to read the wrong-side row.
     print(
         f"(wrong-side target: <= 0.05 at ratios {PROD_RATIOS[0]:.3g} and {PROD_RATIOS[-1]:.3g}; "

@@ -174,6 +174,19 @@ def suggest_threshold(views: list[ViewRecord]) -> tuple[float, str]:
     return threshold, why
 
 
+def suggest_tail_kappa(views: list[ViewRecord]) -> float:
+    """The camera's elliptical kurtosis parameter: the sample-weighted mean over the views of
+    each view's point estimate (the views share the camera, not the covariance, so the estimate
+    is per view, see :func:`behaviours.viewpoint.look_statistic.calibrated_kappa`)."""
+    pairs = [
+        (v.n_samples, float((v.stats.decision_details or {}).get("kurtosis_kappa_point", 0.0)))
+        for v in views
+        if not v.degenerate
+    ]
+    total = sum(n for n, _ in pairs)
+    return sum(n * k for n, k in pairs) / total if total else 0.0
+
+
 def judged_against(report: dict, threshold: float) -> dict:
     """The report with each view judged against ``threshold`` by the point rule, for the figure.
 

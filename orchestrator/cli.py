@@ -446,6 +446,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         DEFAULT_POLICY_TREE,
         describe_policy,
         judged_against,
+        suggest_tail_kappa,
         suggest_threshold,
         table,
         tree_policy,
@@ -494,9 +495,15 @@ def _calibrate(args: argparse.Namespace) -> int:
     measured = describe_policy(policy)
     print(f"D measured with the policy of {policy_source}: {measured}")
     print(table(views))
+    kappa = suggest_tail_kappa(views)
     print(f"suggested threshold: D = {threshold:.3g} cm^-6 ({why})")
     print(
-        f"put it in the site file:  calibration: {{d_threshold_cm6: {threshold:.3g}}}"
+        f"tail kappa: {kappa:.3g} (elliptical kurtosis of the estimates, 0 = Gaussian; "
+        "the sequential rule's looks are too short to measure it)"
+    )
+    print(
+        "put it in the site file:  calibration: "
+        f"{{d_threshold_cm6: {threshold:.3g}, tail_kappa: {kappa:.3g}}}"
         f"  # for {policy_source}: {measured}"
     )
     print(f"record: {record}/ ({', '.join(f.name for f in figures)})")

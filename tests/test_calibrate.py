@@ -5,7 +5,7 @@ import re
 import pytest
 
 from behaviours.viewpoint.view_record import ViewRecord, ViewStatistics
-from orchestrator.calibrate import suggest_threshold, table
+from orchestrator.calibrate import suggest_tail_kappa, suggest_threshold, table
 from orchestrator.cli import main
 
 
@@ -41,6 +41,17 @@ def test_degenerate_views_are_left_out_of_the_suggestion_and_shown_in_the_table(
     assert "60.0  1000 degenerate: sample covariance is singular" in table(views)
 
 
+def test_tail_kappa_is_the_sample_weighted_mean_of_the_views_point_estimates():
+    def view(alpha, n, kappa):
+        stats = ViewStatistics(
+            d_optimality=1e5, log10_d=5.0, ci95=(9e4, 1.1e5), decision_details={"kurtosis_kappa_point": kappa}
+        )
+        return ViewRecord(alpha_deg=alpha, bearing_rad=0.0, n_samples=n, decision="below", stats=stats)
+
+    degenerate = ViewRecord(alpha_deg=60, bearing_rad=0.0, n_samples=1000, decision="degenerate")
+    assert suggest_tail_kappa([view(0, 1000, 0.2), view(30, 3000, 0.6), degenerate]) == pytest.approx(0.5)
+
+
 def test_calibrate_on_the_stub_world_prints_views_and_a_suggestion(tmp_path, capsys):
     assert main(["calibrate", "--stub", "--samples", "200", "--record", str(tmp_path / "cal")]) == 0
     out = capsys.readouterr().out
@@ -52,5 +63,7 @@ def test_calibrate_on_the_stub_world_prints_views_and_a_suggestion(tmp_path, cap
         "D measured with the policy of cooperative_pick_place.xml node 'find_view': covariance=robust" in out
     )
     assert "d_threshold_cm6:" in out and "# for cooperative_pick_place.xml node 'find_view'" in out
+    # The camera's tails are measured on the same long views and go to the site with the threshold.
+    assert re.search(r"calibration: \{d_threshold_cm6: [0-9.e+]+, tail_kappa: [0-9.e+-]+\}", out)
     assert 'covariance="robust"' in (tmp_path / "cal" / "calibrate.xml").read_text()
     assert (tmp_path / "cal" / "calibrate.xml").exists() and (tmp_path / "cal" / "d_by_view.png").exists()

@@ -4,10 +4,11 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 
 from behaviours.viewpoint.assessment import assess_view
 from behaviours.viewpoint.d_interval import interval_from_log_det
-from behaviours.viewpoint.look_statistic import elliptical_kappa, look_statistic
+from behaviours.viewpoint.look_statistic import calibrated_kappa, elliptical_kappa, look_statistic
 from behaviours.viewpoint.optimality import criteria_from_samples
 from orchestrator.calibrate import DEFAULT_POLICY_TREE, tree_policy
 from tests.decision_streams import TRUE_D_CM6, max_rate, policy_d, stream
@@ -65,15 +66,33 @@ def test_the_tail_diagnostic_sees_t5_tails_at_the_first_valid_look_and_keeps_its
     assert gauss <= max_rate(0.05, TRIALS) and t5 > 0.35
 
 
+def test_calibrated_kappa_is_near_zero_on_gaussian_streams_and_clearly_positive_on_t5_streams():
+    rng = np.random.default_rng(18)
+    gauss = [calibrated_kappa(stream(rng, "iid", 1000), "robust") for _ in range(10)]
+    t5 = [calibrated_kappa(stream(rng, "t5", 1000), "robust") for _ in range(10)]
+    assert max(gauss) < 0.1 and min(t5) > 0.3
+
+
+def test_a_look_widens_by_the_calibrated_kappa_even_when_its_own_samples_look_gaussian():
+    x = stream(np.random.default_rng(19), "iid", 40) * 100
+    assert elliptical_kappa(x) == 0.0
+    plain = look_statistic(x / 100, 100.0, "robust", dependence=False, tails=True)
+    floored = look_statistic(x / 100, 100.0, "robust", dependence=False, tails=True, kappa_floor=0.8)
+    assert floored.kappa == 0.8 and floored.n_eff == pytest.approx(plain.n_eff / (1.0 + 0.8 * 2.5))
+
+
 def test_the_tree_policy_rarely_decides_the_wrong_side_of_the_indifference_boundary_on_t5_frames():
-    # The tree's setting on multivariate t (5 dof) frames at both indifference boundaries, pooled:
-    # the wrong-side rate must stay at or under 5 % (binomial tolerance, 1 % false alarm).
+    # The tree's setting on multivariate t (5 dof) frames at both indifference boundaries, pooled,
+    # with the tail kappa the site's calibration would measure on such a camera (4 views of 1000
+    # frames): the wrong-side rate must stay at or under 5 % (binomial tolerance, 1 % false alarm).
+    # Without it (tail_kappa 0) only the per-look backstop acts and the rate is 6-8 %.
     policy, _ = tree_policy(DEFAULT_POLICY_TREE)
     truth = policy_d("t5", policy.covariance)
     rng = np.random.default_rng(17)
+    kappa = float(np.mean([calibrated_kappa(stream(rng, "t5", 1000), policy.covariance) for _ in range(4)]))
     trials, wrong = 300, 0
     for ratio in (1.0 / math.sqrt(2.0), math.sqrt(2.0)):
-        judged = dataclasses.replace(policy, threshold=truth / ratio)
+        judged = dataclasses.replace(policy, threshold=truth / ratio, tail_kappa=kappa)
         for _ in range(trials):
             x = stream(rng, "t5", 1000)
             yaws = np.full(len(x), 0.3)

@@ -7,7 +7,8 @@
        normal or diagonal;
      - when no view is decided above the threshold, the monitor goes back to the view with
        the best lower confidence bound; the manipulator then grasps with a wider margin;
-     - the threshold is the site's calibrated one ({d_threshold_cm6}, see `spotter calibrate`).
+     - the threshold and the camera's tail kappa are the site's calibrated ones ({d_threshold_cm6},
+       {tail_kappa}; see `spotter calibrate`).
      The paper's own fixed rule is trees/paper_original.xml. -->
 <root BTCPP_format="4" main_tree_to_execute="CooperativePickPlace">
   <BehaviorTree ID="CooperativePickPlace">
@@ -17,7 +18,7 @@
                        strategy="symmetric" step_deg="10" decision_rule="sequential"
                        n_samples="1000" threshold="{d_threshold_cm6}"
                        false_above_rate="0.05" false_below_rate="0.05" indifference="1.414"
-                       covariance="robust" on_no_view="best_view"
+                       covariance="robust" tail_kappa="{tail_kappa}" on_no_view="best_view"
                        observation="{observation}" alpha_deg="{alpha_deg}" threshold_met="{threshold_met}"/>
       <SharePose name="share_pose" robot="manipulator" observation="{observation}"
                  object="{object}" object_global="{object_global}"/>

@@ -113,6 +113,12 @@ class SweepViewpoints(RobotLeaf):
             bool, True, "Correct for correlated frames (effective n; looks wait for enough of them)."
         ),
         "tails": input_port(bool, True, "Widen the interval when the samples are heavy-tailed (kurtosis)."),
+        "tail_kappa": input_port(
+            float,
+            0.0,
+            "tails: the camera's elliptical kurtosis parameter from `spotter calibrate` (0: Gaussian).",
+            bounds=(0.0, 100.0),
+        ),
         "probe_samples": input_port(
             int, 30, "symmetric: samples taken first to estimate the object's yaw.", bounds=(4, 100_000)
         ),
@@ -139,6 +145,7 @@ class SweepViewpoints(RobotLeaf):
             canonical=self.get_input("canonical"),
             effective_n=self.get_input("effective_n"),
             tails=self.get_input("tails"),
+            tail_kappa=self.get_input("tail_kappa"),
         )
         if problems := policy.problems():
             raise LeafFailure("; ".join(problems))

@@ -52,6 +52,12 @@ RULES = ("point", "sequential")
 CRITERIA = ("D", "A", "E")
 COVARIANCES = ("sample", "robust", "mcd")
 INTERVAL_LEVEL = 0.95
+# The sequential rule's looks: 20, 25, 31, 39, 49, 61, 76, ... samples. With exactly spent error
+# rates (not alpha / J) finer looks cost little level each and stop nearer where the bound
+# crosses: at 2x from the threshold on i.i.d. frames this takes about 8 fewer samples than the
+# 15 x 1.5 schedule, and the first look at 20 is the first one the dependence gate lets decide.
+SEQUENTIAL_FIRST_LOOK = 20
+SEQUENTIAL_LOOK_GROWTH = 1.25
 
 # Tree attributes of a SweepViewpoints node -> ViewPolicy fields. One table, so that the tree
 # and `spotter calibrate` build the same policy from the same attributes.
@@ -67,6 +73,7 @@ POLICY_PORTS = {
     "canonical": "canonical",
     "effective_n": "effective_n",
     "tails": "tails",
+    "tail_kappa": "tail_kappa",
 }
 
 
@@ -91,6 +98,10 @@ class ViewPolicy:
             (see the module docstring); False assumes independent frames.
         tails: widen interval and decision for heavy tails via the samples' kurtosis; False
             assumes Gaussian tails.
+        tail_kappa: with ``tails``, the stream's elliptical kurtosis parameter measured by
+            ``spotter calibrate`` on its 1000-sample views: every look uses at least this much
+            (a 20-60 sample look cannot see heavy tails itself, see
+            :func:`behaviours.viewpoint.look_statistic.calibrated_kappa`).
     """
 
     criterion: str = "D"
@@ -104,6 +115,7 @@ class ViewPolicy:
     canonical: bool = True
     effective_n: bool = True
     tails: bool = True
+    tail_kappa: float = 0.0
 
     def problems(self) -> list[str]:
         """What is wrong with this combination of settings (empty when it is usable).
@@ -126,7 +138,10 @@ class ViewPolicy:
             use_effective_n=self.effective_n,
             indifference=self.indifference,
             tails=self.tails,
+            tail_kappa=self.tail_kappa,
             spending="exact",
+            min_n=SEQUENTIAL_FIRST_LOOK,
+            growth=SEQUENTIAL_LOOK_GROWTH,
         )
 
     def next_batch(self, n_so_far: int) -> int:
@@ -183,6 +198,7 @@ class ViewAssessment:
                     "autocorrelation": st.rho,
                     "autocorrelation_upper": st.rho_upper,
                     "kurtosis_kappa": st.kappa,
+                    "kurtosis_kappa_point": st.kappa_point,
                 }
             )
         return out
@@ -217,7 +233,9 @@ def assess_view(policy: ViewPolicy, samples_m: np.ndarray, yaws_rad: np.ndarray)
         decision, n, stat, looks = look.decision.value, look.n_used, look.statistic, look.looks
     else:
         decision, n = "", len(x)
-        stat = look_statistic(x, CM_PER_M, policy.covariance, policy.effective_n, policy.tails)
+        stat = look_statistic(
+            x, CM_PER_M, policy.covariance, policy.effective_n, policy.tails, policy.tail_kappa
+        )
     x, yaws = x[:n], yaws[:n]
     criteria = criteria_from_covariance(stat.cov, stat.n_used)
     interval = interval_from_log_det(

@@ -42,7 +42,7 @@ from behaviours.viewpoint.shape_samples import DegenerateSamples, covariance_mat
 VALID_TAU_FACTOR = 8.0  # a look needs n >= this x tau_upper samples (see the module docstring)
 RHO_CONFIDENCE = 0.95  # one-sided level of the upper bound of rho that gates a look
 RHO_MAX = 0.995
-KURTOSIS_TEST = 0.05  # one-sided level of the test for heavier-than-Gaussian tails
+KURTOSIS_TEST = 0.01  # one-sided level of the per-look test for tails heavier than calibrated
 KURTOSIS_SE = 2.0  # standard errors above its estimate at which kappa is taken
 
 
@@ -66,6 +66,8 @@ class LookStatistic:
         valid: False when there are too few samples for the dependence correction.
         reason: Why the look is not valid ('' when it is).
         cov: The (corrected) covariance, (unit)^2 of the scaled samples (cm^2), or None.
+        kappa_point: Point estimate of kappa of the samples used (:func:`kappa_point`), what
+            calibration measures; ``kappa`` is the (tested, upper) value the look used.
     """
 
     log_det_s: float
@@ -80,6 +82,7 @@ class LookStatistic:
     reason: str = ""
     cov: np.ndarray | None = field(default=None, compare=False, repr=False)
     n_bias: float = 0.0
+    kappa_point: float = 0.0
 
 
 def ar1_rho(series: np.ndarray) -> tuple[float, float]:
@@ -90,7 +93,9 @@ def ar1_rho(series: np.ndarray) -> tuple[float, float]:
     are textbook formulas no library packages.
 
     Returns:
-        (rho, rho_upper), both in [0, ``RHO_MAX``]: negative correlation is not credited.
+        (rho, rho_upper): rho in [-``RHO_MAX``, ``RHO_MAX``], not clipped at 0, so that on
+        independent frames it is (nearly) unbiased and the mean correction it drives errs to
+        neither side; rho_upper in [0, ``RHO_MAX``]: the gate never credits negative correlation.
     """
     x = np.asarray(series, dtype=float)
     n = x.size
@@ -99,15 +104,15 @@ def ar1_rho(series: np.ndarray) -> tuple[float, float]:
     if n < 4 or denom <= 0.0:
         return 0.0, 0.0
     r = float(np.dot(x[:-1], x[1:]) / denom)
-    rho = min(max(r + (1.0 + 3.0 * r) / n, 0.0), RHO_MAX)
+    rho = min(max(r + (1.0 + 3.0 * r) / n, -RHO_MAX), RHO_MAX)
     z = float(stats.norm.ppf(RHO_CONFIDENCE))
     upper = min(rho + z * math.sqrt(max(1.0 - rho * rho, 0.0) / n), RHO_MAX)
-    return rho, max(upper, rho)
+    return rho, max(upper, 0.0)
 
 
 def mean_variance_factor(rho: float, n: int) -> float:
-    """tau_n = n Var(mean) / sigma^2 of n AR(1) samples: 1 + 2 sum_{k<n} (1 - k/n) rho^k."""
-    if rho <= 0.0:
+    """tau_n = n Var(mean) / sigma^2 of n AR(1) samples: 1 + 2 sum_{k<n} (1 - k/n) rho^k (any sign)."""
+    if rho == 0.0:
         return 1.0
     k = np.arange(1, n)
     return float(1.0 + 2.0 * np.sum((1.0 - k / n) * rho**k))
@@ -118,14 +123,17 @@ def elliptical_kappa(x: np.ndarray) -> float:
 
     Mardia's b2 (mean of squared Mahalanobis^2) is tested against its exact finite-n Gaussian
     mean k (k + 2) (n - 1) / (n + 1) and variance (Mardia 1974). Unless the test rejects at
-    ``KURTOSIS_TEST`` (one-sided 5 %: at the first looks, n = 22-50, a t5 sample that passes
-    the test looks Gaussian only because it drew a tight core, so its D is too high; a
-    stricter level let the rule accept 8 % of t5 views at the indifference boundary), kappa = 0,
-    so most Gaussian looks lose no efficiency. When it rejects, kappa is taken at
-    ``KURTOSIS_SE`` empirical standard errors above its
-    estimate b2 / E[b2] - 1: the estimate is itself heavy-tailed and usually low at small n
-    (the fourth moment of a t with 5 dof exists, its eighth does not), so an upper value
-    keeps the interval from being too narrow.
+    ``KURTOSIS_TEST``, kappa = 0, so Gaussian looks lose no efficiency. When it rejects, kappa
+    is taken at ``KURTOSIS_SE`` empirical standard errors above its estimate b2 / E[b2] - 1: the
+    estimate is itself heavy-tailed and usually low at small n (the fourth moment of a t with 5
+    dof exists, its eighth does not), so an upper value keeps the interval from being too narrow.
+
+    This is a backstop, not the tail model: at the first looks (n = 20-50) a t5 sample that
+    passes the test looks Gaussian because it drew a tight core, so its D is too high, whatever
+    the level (5 %: 6-8 % false accepts at the indifference boundary). The tail model is the
+    site's calibrated kappa (:func:`calibrated_kappa`), the floor of every look; the test at
+    1 % catches streams heavier than calibrated at a cost of about 1.5 samples per i.i.d. view
+    (5 %: about 3).
     """
     n, k = x.shape
     d = x - x.mean(axis=0)
@@ -158,6 +166,7 @@ def look_statistic(
     covariance: str = "sample",
     dependence: bool = True,
     tails: bool = True,
+    kappa_floor: float = 0.0,
 ) -> LookStatistic:
     """(log det S, n_eff) of one look's samples; see the module docstring.
 
@@ -167,6 +176,8 @@ def look_statistic(
         covariance: "sample", "robust" (OGK start) or "mcd" (FastMCD start).
         dependence: Correct for correlated consecutive samples (else: i.i.d. assumed).
         tails: Widen for heavy tails via the kurtosis (else: Gaussian tails assumed).
+        kappa_floor: The stream's elliptical kurtosis parameter as calibrated on many samples
+            (:func:`calibrated_kappa`); a look uses the larger of it and its own diagnostic.
 
     Returns:
         A :class:`LookStatistic`.
@@ -195,21 +206,23 @@ def look_statistic(
     if dependence:
         pairs = [ar1_rho(kept[:, j]) for j in range(k)]
         rhos = np.array([p[0] for p in pairs])
-        rho, rho_up = float(rhos.max()), float(max(p[1] for p in pairs))
+        rho, rho_up = max(float(rhos.max()), 0.0), float(max(p[1] for p in pairs))
         taus = np.array([mean_variance_factor(r, m) for r in rhos])
         if np.any(taus >= m - 1.0):
             valid, reason = False, f"{m} samples hold fewer than 2 independent ones (rho {rho:.2f})"
         else:
             scale = np.sqrt((m - 1.0) / (m - taus))  # undoes E[s^2] = sigma^2 (m - tau) / (m - 1)
-        # The point estimate, not the bound: an error in rho moves n_eff either way, and the
-        # bound already keeps looks away from where that matters (tested: rates hold at rho 0.9).
-        # A dependence diagnostic, like the one for tails: when rho is clearly positive (its
-        # one-sided 95 % lower bound is above 0), n_eff uses rho halfway to its upper bound, else
-        # the estimate, so independent frames lose (almost) nothing and correlated ones are not
-        # credited with more information than they may hold (rho 0.9: 6.5 % -> 2.5 % false accepts).
-        significant = any(p[0] - (p[1] - p[0]) > 0.0 for p in pairs)
-        r = 0.5 * (rho + rho_up) if significant else rho
-        n_eff = m * (1.0 - r * r) / (1.0 + r * r)
+        # A dependence diagnostic, like the one for tails: when rho is clearly positive in some
+        # coordinate (a one-sided test at 5 % family-wise over the k coordinates, Bonferroni, so
+        # that independent frames are flagged 5 % of the time, not 1 - 0.95^k = 14 %), n_eff
+        # uses each rho halfway to its upper bound, else none: independent frames lose nothing
+        # and correlated ones are not credited with more information than they may hold.
+        z = float(stats.norm.isf((1.0 - RHO_CONFIDENCE) / k))
+        significant = any(p[0] - z * math.sqrt(max(1.0 - p[0] ** 2, 0.0) / m) > 0.0 for p in pairs)
+        r = np.array([0.5 * (p[0] + p[1]) for p in pairs]) if significant else np.zeros(k)
+        # Var(s_jj^2) grows by (1 + r_j^2) / (1 - r_j^2) in coordinate j; log det S averages the
+        # coordinates (exact for a diagonal Sigma or equal r_j), so n_eff uses the mean factor.
+        n_eff = m * k / float(np.sum((1.0 + r * r) / (1.0 - r * r)))
     tau_up = (1.0 + rho_up) / (1.0 - rho_up)
     if valid and m < VALID_TAU_FACTOR * tau_up:
         valid = False
@@ -220,12 +233,57 @@ def look_statistic(
     sign, log_det = np.linalg.slogdet(np.atleast_2d(cov))
     if sign <= 0:
         raise DegenerateSamples("sample covariance is singular: the samples do not vary in some direction")
-    kappa = elliptical_kappa(kept) if tails else 0.0
+    kappa = max(elliptical_kappa(kept), float(kappa_floor)) if tails else 0.0
     # Second-order (delta-method) bias of log det S: -(1/2) E tr((Sigma^-1 S - I)^2), whose
     # elliptical value is the Gaussian one times 1 + kappa; its variance grows by 1 + kappa (k + 2) / 2.
     n_bias = float(min(max(n_eff / (1.0 + kappa), k + 1.0), m))
     n_eff /= 1.0 + kappa * (k + 2.0) / 2.0
     n_eff = float(min(max(n_eff, k + 1.0), m))
     return LookStatistic(
-        float(log_det), n, m, n_eff, rho, rho_up, tau_up, kappa, valid, reason, cov, max(n_bias, n_eff)
+        float(log_det),
+        n,
+        m,
+        n_eff,
+        rho,
+        rho_up,
+        tau_up,
+        kappa,
+        valid,
+        reason,
+        cov,
+        max(n_bias, n_eff),
+        kappa_point(kept),
     )
+
+
+def kappa_point(x: np.ndarray) -> float:
+    """Point estimate of the elliptical kurtosis parameter: Mardia's b2 over its exact Gaussian
+    mean k (k + 2) (n - 1) / (n + 1), minus 1, clipped at 0 (no test, no margin: for a long
+    calibration stream, where it is precise)."""
+    n, k = x.shape
+    d = x - x.mean(axis=0)
+    s = np.cov(x, rowvar=False, bias=True)
+    if np.linalg.slogdet(s)[0] <= 0:
+        return 0.0
+    b2 = float(np.mean(np.einsum("ij,ij->i", d @ np.linalg.inv(s), d) ** 2))
+    return max(b2 / (k * (k + 2.0) * (n - 1.0) / (n + 1.0)) - 1.0, 0.0)
+
+
+def calibrated_kappa(samples: np.ndarray, covariance: str = "sample") -> float:
+    """Elliptical kurtosis parameter of a long calibration stream, as the covariance sees it.
+
+    A look of 20-60 samples cannot tell a heavy-tailed stream from a Gaussian one: a draw whose
+    radial scales happen to be small looks Gaussian *and* has a too-high D, so a per-look
+    diagnostic misses exactly the draws that would be wrongly accepted (multivariate t, 5 dof:
+    6-8 % false accepts at the indifference boundary against the stated 5 %). Hundreds of
+    samples can: this is :func:`kappa_point` of the samples ``covariance`` keeps, which
+    ``spotter calibrate`` writes to the site as ``tail_kappa`` for every look to use as a floor.
+
+    Args:
+        samples: (n, k) samples of one view, metres (n >= 200 for a useful estimate).
+        covariance: The policy's covariance, so the kept samples are those a look keeps.
+
+    Returns:
+        kappa >= 0.
+    """
+    return look_statistic(samples, covariance=covariance, dependence=False, tails=False).kappa_point

@@ -169,7 +169,10 @@ class SequentialDRule:
             the pivot uses an effective n from an upper bound of the autocorrelation, and a look
             decides only when it has at least 8 autocorrelation times of samples.
         tails: Widen for heavy tails: the pivot's n is divided by 1 + 2.5 kappa, kappa the
-            samples' elliptical kurtosis.
+            larger of the samples' elliptical kurtosis diagnostic and ``tail_kappa``.
+        tail_kappa: The stream's elliptical kurtosis parameter as calibrated on a long stream
+            (:func:`behaviours.viewpoint.look_statistic.calibrated_kappa`, written to the site by
+            ``spotter calibrate``); 0 assumes Gaussian tails unless a look shows otherwise.
         spending: How alpha and beta are shared over the looks: "bonferroni" (alpha / J each)
             or "exact" (the largest equal per-look level whose family-wise rate is alpha for
             i.i.d. Gaussian samples, :func:`simultaneous_level`).
@@ -191,6 +194,7 @@ class SequentialDRule:
     indifference: float = 1.0
     tails: bool = False
     spending: str = "bonferroni"
+    tail_kappa: float = 0.0
 
     def __post_init__(self) -> None:
         if self.spending not in ("bonferroni", "exact"):
@@ -201,6 +205,8 @@ class SequentialDRule:
             raise ValueError("threshold_d must be positive")
         if self.indifference < 1.0:
             raise ValueError("indifference must be >= 1")
+        if not (0.0 <= self.tail_kappa < 1e3):
+            raise ValueError("tail_kappa must be >= 0")
         s = self.schedule
         if any(b <= a for a, b in zip(s, s[1:])) or s[-1] != self.cap:
             raise ValueError("looks must increase strictly and end at cap")
@@ -279,7 +285,9 @@ class SequentialDRule:
         x = x[:n_j]
         if yaws_rad is not None:
             x, _ = canonicalise(x, np.asarray(yaws_rad, dtype=float)[:n_j])
-        stat = look_statistic(x, self.unit_scale, self.covariance, self.use_effective_n, self.tails)
+        stat = look_statistic(
+            x, self.unit_scale, self.covariance, self.use_effective_n, self.tails, self.tail_kappa
+        )
         n_pivot = stat.n_eff
         n_bias = stat.n_bias or n_pivot
         q_lo, q_hi = self._bounds_q(n_pivot, x.shape[1], n_bias)

@@ -28,6 +28,7 @@ _DETAIL_KEYS = (
     "autocorrelation",
     "autocorrelation_upper",
     "kurtosis_kappa",
+    "kurtosis_kappa_point",
 )
 
 

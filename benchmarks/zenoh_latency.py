@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import secrets
 import statistics
 import sys
 import time
@@ -23,9 +24,10 @@ import zenoh  # noqa: E402
 from drivers.zenoh.client import ZenohMonitorClient  # noqa: E402
 from drivers.zenoh.config import ZenohSettings, client_config, router_config  # noqa: E402
 from drivers.zenoh.wire import RobotState  # noqa: E402
+from orchestrator.sim_launch import free_port  # noqa: E402
 
 
-def _bare_peer(settings_json: str) -> None:
+def _bare_peer(settings_json: str, prefix: str) -> None:
     settings = ZenohSettings.model_validate_json(settings_json)
     with zenoh.open(client_config(settings)) as s:
 
@@ -33,9 +35,9 @@ def _bare_peer(settings_json: str) -> None:
             with q:
                 q.reply(q.key_expr, q.payload.to_bytes() if q.payload else b"")
 
-        qa = s.declare_queryable("bench/echo", echo)
-        pub = s.declare_publisher("bench/stream")
-        token = s.liveliness().declare_token("bench/alive")
+        qa = s.declare_queryable(f"{prefix}/echo", echo)
+        pub = s.declare_publisher(f"{prefix}/stream")
+        token = s.liveliness().declare_token(f"{prefix}/alive")
         end = time.time() + 120
         while time.time() < end:
             pub.put(json.dumps({"t": time.time()}))
@@ -43,7 +45,7 @@ def _bare_peer(settings_json: str) -> None:
         del qa, token
 
 
-def _agent(settings_json: str) -> None:
+def _agent(settings_json: str, prefix: str) -> None:
     from drivers.zenoh.agent import RobotAgent
     from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
 
@@ -51,7 +53,7 @@ def _agent(settings_json: str) -> None:
     world = StubWorld(paper_lab_scenario(delays=StubDelays(detect=1)))
     with zenoh.open(client_config(settings)) as s:
         agent = RobotAgent(
-            s, prefix="spotter", name="monitor", role="monitor", driver=world.monitor, state_rate_hz=100.0
+            s, prefix=prefix, name="monitor", role="monitor", driver=world.monitor, state_rate_hz=100.0
         )
         agent.start()
         time.sleep(120)
@@ -66,38 +68,42 @@ def _stats(xs_s: list[float]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=300)
-    ap.add_argument("--port", type=int, default=17461)
+    ap.add_argument("--port", type=int, default=0, help="router port on loopback (0: a free one)")
     args = ap.parse_args()
-    settings = ZenohSettings(router=f"tcp/127.0.0.1:{args.port}")
+    # A port and key prefix of this run's own, like every test and --sim run: two benchmarks (or
+    # a benchmark beside a run) never talk to each other's robots.
+    port = args.port or free_port()
+    prefix = f"spotter-bench-{secrets.token_hex(4)}"
+    settings = ZenohSettings(router=f"tcp/127.0.0.1:{port}")
     ctx = mp.get_context("spawn")
     with zenoh.open(router_config(settings)) as s:
         procs = [
-            ctx.Process(target=_bare_peer, args=(settings.model_dump_json(),), daemon=True),
-            ctx.Process(target=_agent, args=(settings.model_dump_json(),), daemon=True),
+            ctx.Process(target=_bare_peer, args=(settings.model_dump_json(), prefix), daemon=True),
+            ctx.Process(target=_agent, args=(settings.model_dump_json(), prefix), daemon=True),
         ]
         for p in procs:
             p.start()
         try:
             arrivals: list[float] = []
             sub = s.declare_subscriber(
-                "bench/stream",
+                f"{prefix}/stream",
                 lambda smp: arrivals.append(time.time() - json.loads(smp.payload.to_bytes())["t"]),
             )
             states: list[float] = []
             sub2 = s.declare_subscriber(
-                "spotter/monitor/state",
+                f"{prefix}/monitor/state",
                 lambda smp: states.append(
                     time.time() - RobotState.model_validate_json(smp.payload.to_bytes()).stamp_s
                 ),
             )
-            client = ZenohMonitorClient(s, prefix="spotter", name="monitor")
+            client = ZenohMonitorClient(s, prefix=prefix, name="monitor")
             client.connect(30.0)
-            while not list(s.get("bench/echo", payload=b"x", timeout=1.0)):
+            while not list(s.get(f"{prefix}/echo", payload=b"x", timeout=1.0)):
                 time.sleep(0.05)
             bare = []
             for _ in range(args.n):
                 t = time.perf_counter()
-                list(s.get("bench/echo", payload=b"x" * 64, timeout=1.0))
+                list(s.get(f"{prefix}/echo", payload=b"x" * 64, timeout=1.0))
                 bare.append(time.perf_counter() - t)
             cmd = []
             for _ in range(args.n):

@@ -32,6 +32,9 @@ calibration:
   # bottle about 100x more repeatable than the visible-surface fit the 1e6 was chosen against, so
   # here every view passes 1e6. Set 2.68e8 to make the confident tree search for the best view.
   d_threshold_cm6: 1.0e+6  # the sign makes it a number in YAML 1.1 readers too (PyYAML), not only 1.2 (editors)
+  # The same calibration (spotter calibrate --sim, seed 0) measures the simulated camera's tails:
+  # kappa 0.056, nearly Gaussian. Every sequential look widens its interval by at least this much.
+  tail_kappa: 0.056
 zenoh:
   prefix: spotter
   router: tcp/127.0.0.1:7447   # the orchestrator listens here; agents connect as clients

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from behaviours.viewpoint.assessment import assess_view
-from behaviours.viewpoint.d_interval import interval_from_log_det
+from behaviours.viewpoint.d_interval import interval_from_log_det, log_det_pivot_mean
 from behaviours.viewpoint.look_statistic import calibrated_kappa, elliptical_kappa, look_statistic
 from behaviours.viewpoint.optimality import criteria_from_samples
 from orchestrator.calibrate import DEFAULT_POLICY_TREE, tree_policy
@@ -101,3 +101,17 @@ def test_the_tree_policy_rarely_decides_the_wrong_side_of_the_indifference_bound
                 n += judged.next_batch(n)
             wrong += verdict.decision != "undecided" and verdict.above != (ratio > 1.0)
     assert wrong / (2 * trials) <= max_rate(0.05, 2 * trials, p_false_alarm=0.01)
+
+
+def test_the_reported_interval_is_centred_at_n_bias_as_the_rule_centres_its_bounds():
+    # Heavy tails widen the pivot (n_eff) more than they shift its mean (n_bias >= n_eff): the
+    # interval keeps the spread of n_eff and moves, with the bias-corrected estimate, by the
+    # difference of the pivot means.
+    plain = interval_from_log_det(1.0, 200, 3, 0.95, n_eff=40.0)
+    centred = interval_from_log_det(1.0, 200, 3, 0.95, n_eff=40.0, n_bias=100.0)
+    shift = log_det_pivot_mean(100.0, 3) - log_det_pivot_mean(40.0, 3)
+    assert shift > 0.0
+    assert math.log(centred.ci_low / plain.ci_low) == pytest.approx(shift)
+    assert math.log(centred.ci_high / plain.ci_high) == pytest.approx(shift)
+    assert math.log(centred.d_bias_corrected / plain.d_point) == pytest.approx(log_det_pivot_mean(100.0, 3))
+    assert centred.n_eff == plain.n_eff == 40.0

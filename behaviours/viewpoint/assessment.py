@@ -239,7 +239,13 @@ def assess_view(policy: ViewPolicy, samples_m: np.ndarray, yaws_rad: np.ndarray)
     x, yaws = x[:n], yaws[:n]
     criteria = criteria_from_covariance(stat.cov, stat.n_used)
     interval = interval_from_log_det(
-        stat.log_det_s, stat.n_used, x.shape[1], INTERVAL_LEVEL, n_eff=stat.n_eff, looks=looks
+        stat.log_det_s,
+        stat.n_used,
+        x.shape[1],
+        INTERVAL_LEVEL,
+        n_eff=stat.n_eff,
+        looks=looks,
+        n_bias=stat.n_bias or None,
     )
     if not decision:
         decision = "above" if criteria.value(policy.criterion) >= policy.threshold else "below"

@@ -208,6 +208,7 @@ def interval_from_log_det(
     n_eff: float | None = None,
     looks: int = 1,
     tail_probability: float | None = None,
+    n_bias: float | None = None,
 ) -> DInterval:
     """D interval from a precomputed log det S (natural log, (unit)^2k).
 
@@ -227,6 +228,10 @@ def interval_from_log_det(
         tail_probability: Per-look tail of a repeated-confidence interval computed more
             exactly than Bonferroni's (see
             :func:`behaviours.viewpoint.stopping_rule.simultaneous_level`); None: Bonferroni.
+        n_bias: Sample size whose pivot mean is the bias of log det S, when it differs from the
+            spread's (heavy tails: :attr:`behaviours.viewpoint.look_statistic.LookStatistic.n_bias`);
+            the interval and the bias-corrected estimate are centred there, as the sequential
+            rule centres its bounds. None: ``n_eff``.
 
     Returns:
         A :class:`DInterval`.
@@ -238,12 +243,14 @@ def interval_from_log_det(
     m = float(n if n_eff is None else min(n_eff, n))
     tail = (1.0 - level) / (2.0 * looks) if tail_probability is None else float(tail_probability)
     lo_q, hi_q = log_det_pivot_quantiles(m, k, (tail, 1.0 - tail))
+    centre = m if n_bias is None else float(min(max(n_bias, m), n))
+    shift = log_det_pivot_mean(centre, k) - log_det_pivot_mean(m, k) if centre > m else 0.0
     log_d = -log_det_s
     return DInterval(
         d_point=float(np.exp(log_d)),
-        d_bias_corrected=float(np.exp(log_d + log_det_pivot_mean(m, k))),
-        ci_low=float(np.exp(log_d + lo_q)),
-        ci_high=float(np.exp(log_d + hi_q)),
+        d_bias_corrected=float(np.exp(log_d + log_det_pivot_mean(centre, k))),
+        ci_low=float(np.exp(log_d + lo_q + shift)),
+        ci_high=float(np.exp(log_d + hi_q + shift)),
         log10_d=float(log_d / np.log(10.0)),
         n=int(n),
         n_eff=m,

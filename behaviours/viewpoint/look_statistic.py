@@ -12,13 +12,17 @@ that the same pivot, at n_eff, is valid (conservatively, to first order) for
   from correlated frames; (2) S varies more, Var(s^2) ~ (2 sigma^4 / n) (1 + rho^2) / (1 - rho^2).
   The raw lag-1 estimate is itself biased low by about (1 + 3 rho) / n (Kendall 1954), so
   (1) is corrected with the bias-corrected rho (a point estimate, so the correction errs to
-  neither side), and (2) uses an upper confidence bound of rho (so the interval is wider,
-  never narrower, than it should be). A look is *valid* only when n >= ``VALID_TAU_FACTOR``
-  tau_upper: below that the mean-subtraction bias is too large, and too uncertain, to correct.
+  neither side), and (2) uses rho halfway to its upper confidence bound when the rho are
+  clearly positive, else none (so correlated streams are not credited with more
+  information than they may hold, and independent ones lose nothing). A look is *valid* only
+  when n >= ``VALID_TAU_FACTOR`` tau_upper: below that the mean-subtraction bias is too large,
+  and too uncertain, to correct.
 * heavy (elliptical) tails. For an elliptical law with kurtosis parameter kappa,
   Var(log det S) ~ (2k (1 + kappa) + k^2 kappa) / n instead of 2k / n (Muirhead 1982, 1.6),
-  so n_eff is divided by 1 + kappa (k + 2) / 2. kappa is estimated from Mardia's
-  multivariate kurtosis b2 of the samples used: kappa = b2 / (k (k + 2)) - 1, clipped at 0.
+  so n_eff is divided by 1 + kappa (k + 2) / 2. kappa is the camera's, calibrated on long
+  views (:func:`calibrated_kappa`: from Mardia's multivariate kurtosis b2, kappa =
+  b2 / (k (k + 2)) - 1, clipped at 0), or the look's own when its b2 shows heavier tails
+  (:func:`elliptical_kappa`, a backstop: a short look cannot measure its tails).
 * gross outliers (L1/L2 flips the canonical order could not undo, bad segmentations): with a
   robust covariance ("robust", "mcd") they are left out first, see
   :func:`behaviours.viewpoint.shape_samples.robust_covariance`; the autocorrelation and the

@@ -161,6 +161,13 @@ class SimProcesses:
                     )
                 time.sleep(0.05)
 
+    def router_port_taken(self) -> bool:
+        """The router exited because its port was in use (another process bound it first)."""
+        for name, p, log in self.procs:
+            if name == "router" and p.poll() is not None:
+                return "Address already in use" in log.read_text(errors="replace")
+        return False
+
     def lost(self) -> str:
         """'' while every process runs, else which exited and how (names its log): a run's
         health check, since a dead world otherwise shows only as some driver's odd error."""

@@ -95,16 +95,21 @@ def robots_used(tree: LoadedTree, site: Site) -> dict[str, str]:
     return {name: role for name, role in site.roles().items() if name in used}
 
 
+SIM_PORT_ATTEMPTS = 3  # a free port can be taken between choosing it and the router binding it
+
+
 def sim_site(site: Site, run_id: str, record_dir: Path) -> tuple[Site, Path]:
     """The site on a free loopback port and a key prefix of this run's own, written to the record.
 
-    Two simulations on one machine then never share a router or a key space.
+    Two simulations on one machine then never share a router or a key space. Called again on
+    the run's own site (a port taken meanwhile), it keeps the prefix and chooses a new port.
     """
     from orchestrator.sim_launch import free_port, write_run_site
 
     z = site.zenoh
     scheme = "tls" if z.tls is not None else "tcp"
-    own = z.with_endpoint(router=f"{scheme}/127.0.0.1:{free_port()}", prefix=f"{z.prefix}-{run_id}")
+    prefix = z.prefix if z.prefix.endswith(f"-{run_id}") else f"{z.prefix}-{run_id}"
+    own = z.with_endpoint(router=f"{scheme}/127.0.0.1:{free_port()}", prefix=prefix)
     run_site = site.model_copy(update={"zenoh": own})
     return run_site, write_run_site(run_site, record_dir / "sim-site.yaml")
 
@@ -139,16 +144,26 @@ def run_on_zenoh(
     with ExitStack() as stack:
         try:
             if sim is not None:
-                processes = SimProcesses(
-                    site=site_path,
-                    scene=sim.scene,
-                    robots=list(site.robots),
-                    seed=sim.seed,
-                    log_dir=record_dir,
-                    time_scale=sim.time_scale,
-                    router=True,
-                )
-                stack.enter_context(processes)
+                for attempt in range(1, SIM_PORT_ATTEMPTS + 1):
+                    processes = SimProcesses(
+                        site=site_path,
+                        scene=sim.scene,
+                        robots=list(site.robots),
+                        seed=sim.seed,
+                        log_dir=record_dir,
+                        time_scale=sim.time_scale,
+                        router=True,
+                    )
+                    try:
+                        stack.enter_context(processes)
+                        break
+                    except UserError:
+                        if attempt == SIM_PORT_ATTEMPTS or not processes.router_port_taken():
+                            raise
+                    # Another process took the free port before our router bound it: choose again.
+                    site, site_path = sim_site(site, run_id, record_dir)
+                    z = site.zenoh
+                    extra.update(zenoh_report_extra(site, sim, run_id))
                 processes.wait_ready(connect_timeout_s)
             fleet = stack.enter_context(
                 ZenohFleet(

@@ -141,6 +141,28 @@ def tree_policy(tree_path: str | Path, node: str | None = None) -> tuple[ViewPol
     return policy, f"{path.name} node '{element.get('name', '?')}'"
 
 
+def uncalibrated_tails_warning(tree_path: str | Path, tail_kappa: float | None) -> str:
+    """A warning when a sequential sweep of the tree will take its tail kappa from a site that
+    has none calibrated ('' otherwise): the rule then assumes Gaussian camera tails, and a
+    heavy-tailed camera is wrongly accepted more often than the stated rate."""
+    if tail_kappa is not None:
+        return ""
+    try:
+        root = ET.parse(Path(tree_path)).getroot()
+    except (OSError, ET.ParseError):
+        return ""  # the tree loader reports unreadable trees
+    for e in root.iter("SweepViewpoints"):
+        takes_site = e.get("tail_kappa", "{tail_kappa}") == "{tail_kappa}"
+        if e.get("decision_rule") == "sequential" and e.get("tails", "true") == "true" and takes_site:
+            return (
+                f"SweepViewpoints '{e.get('name', '?')}' decides sequentially with tails=true, but the site "
+                "has no calibration.tail_kappa, so Gaussian camera tails are assumed; on heavy-tailed "
+                "estimates (t, 5 dof) the wrong-side rate is then up to 10 % instead of 5 %. Run "
+                "`spotter calibrate` and put its tail_kappa in the site file."
+            )
+    return ""
+
+
 def describe_policy(policy: ViewPolicy) -> str:
     """How D is measured, as attributes (the part of the policy a threshold depends on)."""
     return " ".join(f"{p}={_xml_value(getattr(policy, POLICY_PORTS[p]))}" for p in MEASURE_PORTS)

@@ -387,6 +387,10 @@ def _run(args: argparse.Namespace) -> int:
     record = args.record or _new_record_dir(time.strftime("%Y%m%d-%H%M%S"))
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
     tree = load_run_tree(args.tree, site, args.main, _leaves(args))
+    from orchestrator.calibrate import uncalibrated_tails_warning
+
+    if warning := uncalibrated_tails_warning(args.tree, site.calibration.tail_kappa):
+        print(f"spotter: warning: {warning}", file=sys.stderr)
     raise_on_stop_signals()
     display = make_display(quiet=args.quiet, title=f"{args.tree.name} ({_mode(args)})")
     run_kwargs = dict(

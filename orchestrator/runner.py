@@ -50,7 +50,7 @@ def site_blackboard(site: Site) -> dict[str, Any]:
     """Site facts a tree can read by key, e.g. ``threshold="{d_threshold_cm6}"``."""
     return {
         "/d_threshold_cm6": site.calibration.d_threshold_cm6,
-        "/tail_kappa": site.calibration.tail_kappa,
+        "/tail_kappa": site.calibration.tail_kappa or 0.0,
     }
 
 

@@ -134,13 +134,14 @@ class CalibrationConfig(_Strict):
     """Thresholds found by the preliminary evaluation (``spotter calibrate``)."""
 
     d_threshold_cm6: float = Field(1.0e6, gt=0, le=1e30, description="D-optimality threshold, cm^-6.")
-    tail_kappa: float = Field(
-        0.0,
+    tail_kappa: float | None = Field(
+        None,
         ge=0,
         le=100,
         description=(
             "Elliptical kurtosis parameter of the camera's shape estimates (0: Gaussian tails), "
-            "dimensionless; every sequential look widens its interval by at least this much."
+            "dimensionless, from `spotter calibrate`; every sequential look widens its interval by "
+            "at least this much. Unset: not calibrated, 0 is used and a run warns."
         ),
     )
 

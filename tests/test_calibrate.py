@@ -5,7 +5,13 @@ import re
 import pytest
 
 from behaviours.viewpoint.view_record import ViewRecord, ViewStatistics
-from orchestrator.calibrate import suggest_tail_kappa, suggest_threshold, table
+from orchestrator.calibrate import (
+    DEFAULT_POLICY_TREE,
+    suggest_tail_kappa,
+    suggest_threshold,
+    table,
+    uncalibrated_tails_warning,
+)
 from orchestrator.cli import main
 
 
@@ -67,3 +73,10 @@ def test_calibrate_on_the_stub_world_prints_views_and_a_suggestion(tmp_path, cap
     assert re.search(r"calibration: \{d_threshold_cm6: [0-9.e+]+, tail_kappa: [0-9.e+-]+\}", out)
     assert 'covariance="robust"' in (tmp_path / "cal" / "calibrate.xml").read_text()
     assert (tmp_path / "cal" / "calibrate.xml").exists() and (tmp_path / "cal" / "d_by_view.png").exists()
+
+
+def test_a_run_warns_when_a_sequential_sweep_takes_its_tail_kappa_from_a_site_without_one():
+    tree = DEFAULT_POLICY_TREE
+    assert "no calibration.tail_kappa" in uncalibrated_tails_warning(tree, None)
+    assert uncalibrated_tails_warning(tree, 0.0) == ""  # calibrated as Gaussian: nothing to say
+    assert uncalibrated_tails_warning(tree.parent / "paper_original.xml", None) == ""  # the point rule

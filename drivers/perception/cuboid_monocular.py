@@ -18,11 +18,13 @@ library implementation of CubeSLAM's proposal geometry.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
 import cv2
 import numpy as np
+from scipy.optimize import least_squares
 
 from drivers.camera_types import RGBDFrame
 from drivers.messages import Detection
@@ -49,6 +51,308 @@ def _solve_along(p0: np.ndarray, d: np.ndarray, coord: np.ndarray, axis: int) ->
     return np.where(np.isfinite(length) & (length > 0), length, np.inf)
 
 
+def _project(p: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Pinhole projection of camera-frame points (..., 3) to pixels (..., 2)."""
+    z = p[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.stack([K[0, 0] * p[..., 0] / z + K[0, 2], K[1, 1] * p[..., 1] / z + K[1, 2]], -1)
+
+
+# ---- image outline ---------------------------------------------------------------------------
+
+
+def _first_peak(profile: np.ndarray, floor: float) -> int | None:
+    """Index of the first local maximum of ``profile`` that reaches 40 % of its largest value
+    (and ``floor``): the outermost strong edge seen from the start of the profile."""
+    if len(profile) < 3:
+        return None
+    thr = max(0.4 * float(profile.max()), floor)
+    above = np.flatnonzero(profile >= thr)
+    if len(above) == 0:
+        return None
+    i = int(above[0])
+    while i + 1 < len(profile) and profile[i + 1] > profile[i]:
+        i += 1
+    return i
+
+
+def _subpixel(profile: np.ndarray, i: int) -> float:
+    """Parabolic interpolation of the peak at ``i`` (three samples; hand-written, no library
+    call for it). A step between two pixels gives two equal Sobel responses, and the parabola
+    puts the edge at their midpoint."""
+    if i <= 0 or i + 1 >= len(profile):
+        return float(i)
+    g0, g1, g2 = float(profile[i - 1]), float(profile[i]), float(profile[i + 1])
+    den = g0 - 2.0 * g1 + g2
+    # A local maximum's vertex lies within half a sample; a flat top (den ~ 0) stays put.
+    return float(i) + (float(np.clip(0.5 * (g0 - g2) / den, -0.5, 0.5)) if den < 0 else 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Outline:
+    """Sub-pixel edge points of one object in the image (x, y pixels, pixel centres at integers).
+
+    Attributes:
+        points: (n, 2) points of the outer outline.
+        top_inner: (m, 2) points of the second edge below the outline's top, per column: the
+            near boundary of a visible top face (a box's front top edges, a cylinder's near rim).
+        rows: (k, 3) per scanned row: row, left and right outline x.
+    """
+
+    points: np.ndarray
+    top_inner: np.ndarray
+    rows: np.ndarray
+
+
+def outline_points(
+    image: np.ndarray, box: tuple[float, float, float, float], search_px: int = 4, floor: float = 40.0
+) -> Outline:
+    """The object's outline inside (and ``search_px`` around) a 2D box, from the image gradients.
+
+    Each box row is scanned from the left and from the right for the first strong colour-gradient
+    peak (cv2.Sobel per channel, gradient norm), located to a fraction of a pixel; each box column
+    likewise from the top and the bottom. Only the outermost edge counts, so the object's inner
+    edges (face boundaries, a cylinder's shading) do not; a column hit counts only inside the
+    rows' left/right extent (a box column beside the object would find the background's edges).
+    The edges come from the image, not from the box, so they carry the colour sensor's noise.
+
+    Args:
+        image: BGR (or grey) image.
+        box: (x1, y1, x2, y2) pixels; the edges may be off by up to ``search_px``.
+        floor: Smallest gradient norm that counts as an edge (Sobel units; colour noise of ~2 DN
+            gives ~15).
+    """
+    x1, y1, x2, y2 = box
+    H, W = image.shape[:2]
+    m = search_px + 2
+    X1, Y1 = max(0, int(math.floor(x1)) - m), max(0, int(math.floor(y1)) - m)
+    X2, Y2 = min(W, int(math.ceil(x2)) + m), min(H, int(math.ceil(y2)) + m)
+    crop = image[Y1:Y2, X1:X2].astype(np.float32)
+    gx = cv2.Sobel(crop, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(crop, cv2.CV_32F, 0, 1, ksize=3)
+    if crop.ndim == 3:
+        gx, gy = np.sqrt((gx * gx).sum(-1)), np.sqrt((gy * gy).sum(-1))
+    else:
+        gx, gy = np.abs(gx), np.abs(gy)
+    lo_x, hi_x = max(1, int(round(x1)) - X1 - search_px), min(X2 - X1 - 1, int(round(x2)) - X1 + search_px)
+    lo_y, hi_y = max(1, int(round(y1)) - Y1 - search_px), min(Y2 - Y1 - 1, int(round(y2)) - Y1 + search_px)
+    mid_x, mid_y = int(0.5 * (x1 + x2)) - X1, int(0.5 * (y1 + y2)) - Y1
+    pts, inner, rows = [], [], {}
+    for r in range(max(1, int(math.ceil(y1)) - Y1), min(Y2 - Y1 - 1, int(math.floor(y2)) - Y1)):
+        left_p, right_p = gx[r, lo_x : mid_x + 1], gx[r, mid_x:hi_x][::-1]
+        i, j = _first_peak(left_p, floor), _first_peak(right_p, floor)
+        if i is None or j is None:
+            continue
+        xl, xr = lo_x + _subpixel(left_p, i), hi_x - 1 - _subpixel(right_p, j)
+        rows[r] = (xl, xr)
+        pts += [(xl, r), (xr, r)]
+    for c in range(max(1, int(math.ceil(x1)) - X1), min(X2 - X1 - 1, int(math.floor(x2)) - X1)):
+        top_p, bottom_p = gy[lo_y : mid_y + 1, c], gy[mid_y:hi_y, c][::-1]
+        for prof, to_y, is_top in (
+            (top_p, lambda t: lo_y + t, True),
+            (bottom_p, lambda t: hi_y - 1 - t, False),
+        ):
+            i = _first_peak(prof, floor)
+            if i is None:
+                continue
+            y = to_y(_subpixel(prof, i))
+            span = rows.get(int(round(y - 0.5))) or rows.get(int(round(y + 0.5)))
+            if span is None or not span[0] - 1.0 <= c <= span[1] + 1.0:
+                continue
+            pts.append((c, y))
+            if is_top:  # the next edge below: the near boundary of the top face
+                k0 = i + 2
+                k = _first_peak(prof[k0:], floor)
+                if k is not None:
+                    inner.append((c, to_y(_subpixel(prof, k0 + k))))
+    off = np.array([X1, Y1], float)
+    rows_a = np.array([(r + Y1, xl + X1, xr + X1) for r, (xl, xr) in sorted(rows.items())]).reshape(-1, 3)
+    return Outline(
+        np.asarray(pts, float).reshape(-1, 2) + off, np.asarray(inner, float).reshape(-1, 2) + off, rows_a
+    )
+
+
+def shading_contrast(image: np.ndarray, rows: np.ndarray, inset_px: float = 1.5) -> float:
+    """How far the object's brightness across each row departs from at most two flat faces.
+
+    A box seen from anywhere shows at most two side faces across a row, each evenly lit (one
+    normal); a cylinder's side turns continuously, so its shading varies across the row. Per
+    row the interior grey levels are fitted by two constants with the best split (cumulative
+    sums, hand-written: O(n)); the median residual RMS over the rows is divided by the image
+    noise (median absolute pixel-to-pixel difference). About 1 for flat faces, several for a
+    shaded curved side.
+    """
+    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+    grey = grey.astype(np.float64)
+    res, noise = [], []
+    for r, xl, xr in rows:
+        a, b = int(math.ceil(xl + inset_px)), int(math.floor(xr - inset_px)) + 1
+        if b - a < 8:
+            continue
+        g = grey[int(r), a:b]
+        n = len(g)
+        c1, c2 = np.cumsum(g), np.cumsum(g * g)
+        k = np.arange(1, n)
+        sse_l = c2[k - 1] - c1[k - 1] ** 2 / k
+        sse_r = (c2[-1] - c2[k - 1]) - (c1[-1] - c1[k - 1]) ** 2 / (n - k)
+        res.append(math.sqrt(max(float((sse_l + sse_r).min()), 0.0) / n))
+        noise.append(np.median(np.abs(np.diff(g))))
+    if not res:
+        return math.nan
+    sigma = max(float(np.median(noise)) / (0.6745 * math.sqrt(2.0)), 0.5)
+    return float(np.median(res)) / sigma
+
+
+def signed_distance_convex(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Signed distance of ``pts`` (n, 2) to the boundary of the convex polygon ``poly`` (m, 2),
+    negative inside. Vectorised numpy (cv2.pointPolygonTest takes one point per call)."""
+    a, ab = poly, np.roll(poly, -1, axis=0) - poly
+    ap = pts[:, None, :] - a[None]
+    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    d = np.linalg.norm(ap - t[..., None] * ab, axis=-1).min(-1)
+    cross = ab[None, :, 0] * ap[..., 1] - ab[None, :, 1] * ap[..., 0]
+    area = float(np.sum(ab[:, 0] * (a[:, 1] + 0.5 * ab[:, 1])))  # trapezoid sum: minus the signed area
+    inside = np.all(cross * math.copysign(1.0, -area) >= 0, axis=1)
+    return np.where(inside, -d, d)
+
+
+def _hull(uv: np.ndarray) -> np.ndarray:
+    """Convex hull of float64 image points; cv2.convexHull picks the vertices (float32 input),
+    the float64 coordinates are kept so finite-difference Jacobians stay smooth."""
+    idx = cv2.convexHull(uv.astype(np.float32), returnPoints=False).reshape(-1)
+    return uv[idx]
+
+
+def _robust_scale(r: np.ndarray) -> float:
+    """Residual scale, pixels: 1.4826 x the median absolute residual."""
+    return float(1.4826 * np.median(np.abs(r))) if len(r) else math.inf
+
+
+@dataclasses.dataclass(frozen=True)
+class OutlineFit:
+    """A primitive fitted to the outline: parameters, their covariance, and the residuals.
+
+    ``params`` are the plane coordinates (u, v) of the footprint centre, metres, then for a
+    cylinder (radius, height) and for a box (yaw, side a, side b, height), metres/radians.
+    ``rms_px`` is the residual RMS (the model comparison), ``scale_px`` its robust scale.
+    """
+
+    primitive: str
+    params: np.ndarray
+    cov: np.ndarray
+    scale_px: float
+    rms_px: float
+    n_points: int
+
+
+class _Silhouette:
+    """Image outline of an upright convex primitive standing on the support plane: the convex
+    hull of its projected vertices (a projection keeps convex hulls, and a cylinder is the
+    convex hull of its two end circles, so its outline is the two tangent lines of its side,
+    which fix the diameter and the axis, and the elliptic arcs of its ends, which fix the
+    ground contact and the top). The top face's outline is scored against the inner top points."""
+
+    def __init__(self, plane: SupportPlane, K: np.ndarray, n_theta: int = 72) -> None:
+        self.plane, self.K = plane, K
+        self.e1, self.e2 = plane.basis()
+        self.n, self.o = plane.normal, plane.origin()
+        th = np.linspace(0.0, 2 * math.pi, n_theta, endpoint=False)
+        self.ring = np.cos(th)[:, None] * self.e1 + np.sin(th)[:, None] * self.e2
+
+    def vertices(self, primitive: str, x: np.ndarray) -> np.ndarray:
+        """Bottom then top vertices (2k, 3), camera frame, metres."""
+        if primitive == "cylinder":
+            u, v, r, h = x
+            base = self.o + u * self.e1 + v * self.e2 + r * self.ring
+        else:
+            u, v, yaw, a, b, h = x
+            da = math.cos(yaw) * self.e1 + math.sin(yaw) * self.e2
+            db = np.cross(self.n, da)
+            c = self.o + u * self.e1 + v * self.e2
+            base = np.array(
+                [c + sa * a / 2 * da + sb * b / 2 * db for sa, sb in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+            )
+        return np.concatenate([base, base + h * self.n])
+
+    def residuals(self, primitive: str, x: np.ndarray, outline: Outline) -> np.ndarray:
+        """Signed distances, pixels: outline points to the projected hull, inner top points to
+        the projected top face (when the camera is above the top)."""
+        p = self.vertices(primitive, x)
+        n_all = len(outline.points) + len(outline.top_inner)
+        if (p[:, 2] <= 0.05).any():
+            return np.full(n_all, 1e3)
+        uv = _project(p, self.K)
+        r = [signed_distance_convex(_hull(uv), outline.points)]
+        if len(outline.top_inner):
+            if self.plane.offset_m > x[-1] + 1e-3:
+                r.append(signed_distance_convex(_hull(uv[len(uv) // 2 :]), outline.top_inner))
+            else:
+                r.append(np.zeros(len(outline.top_inner)))
+        return np.concatenate(r)
+
+    def fit(self, primitive: str, x0: np.ndarray, outline: Outline, f_scale_px: float = 0.5) -> OutlineFit:
+        """Robust least squares (scipy, soft-L1) of the outline to the edge points, from ``x0``."""
+        if primitive == "cylinder":
+            lo, hi = [-np.inf, -np.inf, 0.002, 0.005], [np.inf, np.inf, 1.0, 2.0]
+        else:
+            lo, hi = [-np.inf, -np.inf, -np.inf, 0.005, 0.005, 0.005], [np.inf, np.inf, np.inf, 2.0, 2.0, 2.0]
+        x0 = np.clip(np.asarray(x0, float), np.array(lo) + 1e-6, np.array(hi) - 1e-6)
+        res = least_squares(
+            lambda x: self.residuals(primitive, x, outline),
+            x0,
+            bounds=(lo, hi),
+            loss="soft_l1",
+            f_scale=f_scale_px,
+            x_scale=np.full(len(x0), 0.01),
+            diff_step=1e-5,
+            max_nfev=100,
+        )
+        r = self.residuals(primitive, res.x, outline)
+        scale = _robust_scale(r)
+        # Covariance for independent edge errors of the residual scale (at least the 1/sqrt(12)
+        # px of pixel quantisation). A direction the image does not fix has a near-zero
+        # eigenvalue and comes out with a large variance instead of failing.
+        s = max(scale, 1.0 / math.sqrt(12.0))
+        w, V = np.linalg.eigh(res.jac.T @ res.jac)
+        cov = (V / np.maximum(w, 1e-12 * max(float(w.max()), 1e-300))) @ V.T * (s * s)
+        return OutlineFit(primitive, res.x, cov, scale, float(np.sqrt(np.mean(r * r))), len(r))
+
+    def cylinder_start(self, outline: Outline) -> np.ndarray:
+        """Closed-form start from the outline's extremes: the ground contact below the middle,
+        the radius from the width at that depth, the height from the back rim on the top row."""
+        pts, Kinv = outline.points, np.linalg.inv(self.K)
+        x1, x2 = np.percentile(pts[:, 0], [2, 98])
+        y1, y2 = np.percentile(pts[:, 1], [2, 99])
+        xc = 0.5 * (x1 + x2)
+        ray = Kinv @ np.array([xc, y2, 1.0])
+        B = ray * (-self.plane.offset_m / float(ray @ self.n))
+        r0 = 0.5 * (x2 - x1) * B[2] / self.K[0, 0]
+        g = B - self.o
+        g -= (g @ self.n) * self.n
+        g /= np.linalg.norm(g)
+        c = B + r0 * g
+        back = c + r0 * g
+        yn = float((Kinv @ np.array([xc, y1, 1.0]))[1])
+        h0 = (yn * back[2] - back[1]) / (self.n[1] - yn * self.n[2])  # back rim on the top row
+        h0 = h0 if np.isfinite(h0) and h0 > 0.005 else 0.1
+        return np.array([(c - self.o) @ self.e1, (c - self.o) @ self.e2, r0, h0])
+
+    def box_start(self, corners: np.ndarray) -> np.ndarray:
+        """Box parameters of CubeSLAM corners (8, 3)."""
+        c = corners[:4].mean(0) - self.o
+        dR, dL = corners[1] - corners[0], corners[3] - corners[0]
+        return np.array(
+            [
+                c @ self.e1,
+                c @ self.e2,
+                math.atan2(dR @ self.e2, dR @ self.e1),
+                np.linalg.norm(dR),
+                np.linalg.norm(dL),
+                (corners[4] - corners[0]) @ self.n,
+            ]
+        )
+
+
 class MonocularCuboidEstimator:
     """Cuboid from the colour image, the 2D box and the support plane.
 
@@ -62,6 +366,15 @@ class MonocularCuboidEstimator:
         weight_angle: Weight of the line-angle error (CubeSLAM default 0.8).
         weight_skew: Weight of the skew prior (CubeSLAM default 1.5).
         max_skew: Aspect ratio above which the skew prior penalises.
+        refine: Run CubeSLAM's finer yaw/contact grid around the coarse winner.
+        min_outline_points: Fewest outline points for the outline fits (else CubeSLAM alone).
+        cylinder_rms_ratio: The cylinder wins when its outline RMS is below this fraction of
+            the box's ...
+        ambiguous_rms_ratio: ... or below this fraction and the shading says curved.
+        shading_threshold: :func:`shading_contrast` above which the side is curved.
+        max_outline_rms_px: Largest outline RMS of a box fit that replaces CubeSLAM's box, pixels.
+        ill_posed_sd_m: Standard deviation of the centre or the width above which the fit is
+            flagged ``ill_posed``, metres.
         frame_id: Frame name of the outputs.
     """
 
@@ -78,6 +391,12 @@ class MonocularCuboidEstimator:
         weight_skew: float = 1.5,
         max_skew: float = 3.0,
         refine: bool = True,
+        min_outline_points: int = 40,
+        cylinder_rms_ratio: float = 0.8,
+        ambiguous_rms_ratio: float = 1.25,
+        shading_threshold: float = 1.4,
+        max_outline_rms_px: float = 2.0,
+        ill_posed_sd_m: float = 0.005,
         frame_id: str = "monitor/camera",
     ) -> None:
         if plane is None:
@@ -93,6 +412,12 @@ class MonocularCuboidEstimator:
         self.weight_skew = weight_skew
         self.max_skew = max_skew
         self.refine = refine
+        self.min_outline_points = min_outline_points
+        self.cylinder_rms_ratio = cylinder_rms_ratio
+        self.ambiguous_rms_ratio = ambiguous_rms_ratio
+        self.shading_threshold = shading_threshold
+        self.max_outline_rms_px = max_outline_rms_px
+        self.ill_posed_sd_m = ill_posed_sd_m
         self.frame_id = frame_id
         self._lsd = cv2.createLineSegmentDetector() if hasattr(cv2, "createLineSegmentDetector") else None
 
@@ -230,9 +555,7 @@ class MonocularCuboidEstimator:
 
     @staticmethod
     def _project(p, K):
-        z = p[..., 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.stack([K[0, 0] * p[..., 0] / z + K[0, 2], K[1, 1] * p[..., 1] / z + K[1, 2]], -1)
+        return _project(p, K)
 
     # ---- scoring ----------------------------------------------------------------------------
     def _image_cues(self, image: np.ndarray, box):
@@ -296,15 +619,11 @@ class MonocularCuboidEstimator:
         return dn + self.weight_angle * an + self.weight_skew * skew, dist_err, ang
 
     # ---- interface --------------------------------------------------------------------------
-    def fit(self, frame: RGBDFrame, detection: Detection) -> CuboidFit | None:
-        """Best cuboid proposal, or None when no proposal fits the box."""
-        if detection.box is None:
-            raise ValueError("MonocularCuboidEstimator: Detection.box is required (an image box in pixels)")
-        t0 = time.perf_counter()
-        b = detection.box
-        box = (b.x1_px, b.y1_px, b.x2_px, b.y2_px)
-        K = frame.intrinsics.matrix()
-        cues = self._image_cues(frame.colour, box)
+    def cubeslam(self, image: np.ndarray, box, K: np.ndarray):
+        """CubeSLAM's search on a 2D box: coarse yaw/contact grid, then a finer one around the
+        winner. Returns (corners (8, 3), plane yaw, (a, b), height, contact px, score, number of
+        proposals) of the best proposal, or None when none fits the box."""
+        cues = self._image_cues(image, box)
         # Camera-facing yaw: the viewing direction through the box centre, in the plane basis.
         e1, e2 = self.plane.basis()
         ray = np.linalg.inv(K) @ np.array([0.5 * (box[0] + box[2]), box[3], 1.0])
@@ -326,26 +645,81 @@ class MonocularCuboidEstimator:
                 best = fine
         if not best:
             return None
-        corners, yaw, dims, h, _, score, _ = best
+        return (*best[:-1], n_prop)
+
+    def fit(self, frame: RGBDFrame, detection: Detection) -> CuboidFit | None:
+        """The primitive that fits the image best, as a cuboid; None when nothing fits the box.
+
+        ``info`` holds ``primitive`` ("box" | "cylinder"), the residual RMS of both outline fits
+        (``box_rms_px``, ``cylinder_rms_px``), ``shading_contrast``, ``ill_posed`` (a dimension
+        or the centre the image does not fix to ``ill_posed_sd_m``) and CubeSLAM's
+        ``n_proposals`` and ``score``.
+        """
+        if detection.box is None:
+            raise ValueError("MonocularCuboidEstimator: Detection.box is required (an image box in pixels)")
+        t0 = time.perf_counter()
+        b = detection.box
+        box = (b.x1_px, b.y1_px, b.x2_px, b.y2_px)
+        K = frame.intrinsics.matrix()
+        best = self.cubeslam(frame.colour, box, K)
+        if not best:
+            return None
+        corners, yaw, dims, h, _, score, n_prop = best
+        info = {"n_proposals": int(n_prop), "score": float(score), "primitive": "box", "ill_posed": False}
+        e1, e2 = self.plane.basis()
         footprint = corners[:4].mean(axis=0)
-        centre_uv = (float(footprint @ e1), float(footprint @ e2))
-        elapsed = time.perf_counter() - t0
-        return make_cuboid(
+        centre_uv, dims_ab, angle, sd = (float(footprint @ e1), float(footprint @ e2)), dims, yaw, None
+        outline = outline_points(frame.colour, box)
+        if len(outline.points) >= self.min_outline_points:
+            sil = _Silhouette(self.plane, K)
+            box_fit = sil.fit("box", sil.box_start(corners), outline)
+            cyl = sil.fit("cylinder", sil.cylinder_start(outline), outline)
+            shade = shading_contrast(frame.colour, outline.rows)
+            info.update(
+                box_rms_px=box_fit.rms_px,
+                cylinder_rms_px=cyl.rms_px,
+                shading_contrast=shade,
+                outline_fit=True,
+            )
+            ratio = cyl.rms_px / max(box_fit.rms_px, 1e-9)
+            curved = math.isfinite(shade) and shade > self.shading_threshold
+            if ratio < self.cylinder_rms_ratio or (ratio < self.ambiguous_rms_ratio and curved):
+                u, v, r, h = cyl.params
+                info["primitive"] = "cylinder"
+                centre_uv, dims_ab, h = (u, v), (2 * r, 2 * r), h
+                angle = math.atan2(v, u)  # a cylinder has no yaw: the direction from the camera
+                sd = (math.sqrt(0.5 * (cyl.cov[0, 0] + cyl.cov[1, 1])), 2 * math.sqrt(cyl.cov[2, 2]))
+            elif box_fit.rms_px <= self.max_outline_rms_px:
+                u, v, angle, a, bb, h = box_fit.params
+                centre_uv, dims_ab = (u, v), (a, bb)
+                k_w = 3 if a >= bb else 4  # the shorter side is the width
+                sd = (
+                    math.sqrt(0.5 * (box_fit.cov[0, 0] + box_fit.cov[1, 1])),
+                    math.sqrt(box_fit.cov[k_w, k_w]),
+                )
+        if sd is not None:
+            info["ill_posed"] = bool(max(sd) > self.ill_posed_sd_m)
+        fit = make_cuboid(
             detection.label,
             self.plane,
-            centre_uv,
-            (float(dims[0]), float(dims[1])),
-            float(yaw),
+            (float(centre_uv[0]), float(centre_uv[1])),
+            (float(dims_ab[0]), float(dims_ab[1])),
+            float(angle),
             float(h),
             self.frame_id,
             frame.stamp_s,
             self.method,
-            {
-                "n_proposals": int(n_prop),
-                "score": float(score),
-                "time_per_proposal_s": elapsed / max(n_prop, 1),
-            },
+            info,
         )
+        if fit is None:
+            return None
+        fit.info["time_per_proposal_s"] = (time.perf_counter() - t0) / max(n_prop, 1)
+        if sd is None:
+            return fit
+        est = fit.estimate.model_copy(
+            update={"centre_sd_m": min(sd[0], 10.0), "width_sd_m": min(sd[1], 10.0)}
+        )
+        return dataclasses.replace(fit, estimate=est)
 
     def _best(self, box, K, yaws, contacts, cues):
         corners, yaw, dims, h = self.proposals(box, K, yaws, contacts)

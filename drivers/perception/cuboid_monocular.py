@@ -372,7 +372,8 @@ class MonocularCuboidEstimator:
             the box's ...
         ambiguous_rms_ratio: ... or below this fraction and the shading says curved.
         shading_threshold: :func:`shading_contrast` above which the side is curved.
-        max_outline_rms_px: Largest outline RMS of a box fit that replaces CubeSLAM's box, pixels.
+        max_outline_scale_px: Largest robust residual scale of a box outline fit that replaces
+            CubeSLAM's box, pixels (an occluder's edges inflate the RMS, not the scale).
         ill_posed_sd_m: Standard deviation of the centre or the width above which the fit is
             flagged ``ill_posed``, metres.
         frame_id: Frame name of the outputs.
@@ -395,7 +396,7 @@ class MonocularCuboidEstimator:
         cylinder_rms_ratio: float = 0.8,
         ambiguous_rms_ratio: float = 1.25,
         shading_threshold: float = 1.4,
-        max_outline_rms_px: float = 2.0,
+        max_outline_scale_px: float = 1.0,
         ill_posed_sd_m: float = 0.005,
         frame_id: str = "monitor/camera",
     ) -> None:
@@ -416,7 +417,7 @@ class MonocularCuboidEstimator:
         self.cylinder_rms_ratio = cylinder_rms_ratio
         self.ambiguous_rms_ratio = ambiguous_rms_ratio
         self.shading_threshold = shading_threshold
-        self.max_outline_rms_px = max_outline_rms_px
+        self.max_outline_scale_px = max_outline_scale_px
         self.ill_posed_sd_m = ill_posed_sd_m
         self.frame_id = frame_id
         self._lsd = cv2.createLineSegmentDetector() if hasattr(cv2, "createLineSegmentDetector") else None
@@ -689,7 +690,7 @@ class MonocularCuboidEstimator:
                 centre_uv, dims_ab, h = (u, v), (2 * r, 2 * r), h
                 angle = math.atan2(v, u)  # a cylinder has no yaw: the direction from the camera
                 sd = (math.sqrt(0.5 * (cyl.cov[0, 0] + cyl.cov[1, 1])), 2 * math.sqrt(cyl.cov[2, 2]))
-            elif box_fit.rms_px <= self.max_outline_rms_px:
+            elif box_fit.scale_px <= self.max_outline_scale_px:
                 u, v, angle, a, bb, h = box_fit.params
                 centre_uv, dims_ab = (u, v), (a, bb)
                 k_w = 3 if a >= bb else 4  # the shorter side is the width

@@ -8,7 +8,9 @@ colour noise, the pyrealsense2 software device and ``rs.align``, the simulated d
 production estimator (``depth`` and ``monocular``) with the known table plane. Printed per case
 and method: bias (mean error) and spread (standard deviation over the frames) of the length,
 width and height, the centre's error along and across the view and in height, and the yaw error
-(boxes only; a cylinder has no yaw). Errors are estimate minus truth, millimetres and degrees.
+(boxes only; a cylinder has no yaw), and in how many frames the fit chose the right primitive
+(box or cylinder, decided by each method from its data, not the label). Errors are estimate
+minus truth, millimetres and degrees.
 The target is ``bias <= 3 mm`` in centre and width at 1 m for unoccluded views; occluded views
 are reported.
 """
@@ -107,7 +109,8 @@ def camera_pose(case: Case) -> np.ndarray:
 
 
 def errors_of(fit, T: np.ndarray, case: Case, truth_centre: np.ndarray) -> np.ndarray:
-    """(length, width, height, centre along view, across view, height, yaw) errors; m and rad."""
+    """(length, width, height, centre along view, across view, height, yaw) errors, m and rad,
+    then 1.0 when the fit's primitive (``info["primitive"]``) is the case's shape, else 0.0."""
     est = fit.estimate
     R, o = T[:3, :3], T[:3, 3]
     c = R @ np.array([est.centre.x_m, est.centre.y_m, est.centre.z_m]) + o
@@ -124,11 +127,12 @@ def errors_of(fit, T: np.ndarray, case: Case, truth_centre: np.ndarray) -> np.nd
         true_yaw = case.yaw_rad if case.dims_m[0] >= case.dims_m[1] else case.yaw_rad + math.pi / 2
         period = math.pi / 2 if math.isclose(tl[0], tl[1]) else math.pi
         yaw_err = (yaw - true_yaw + period / 2) % period - period / 2
-    return np.array([*dims, along, across, d[2], yaw_err])
+    primitive = float(fit.info.get("primitive", "box") == case.shape)
+    return np.array([*dims, along, across, d[2], yaw_err, primitive])
 
 
 def measure(case: Case, methods: dict[str, int], seed: int = 0) -> dict[str, np.ndarray]:
-    """Per-method (frames, 7) error arrays of ``case`` (NaN rows: frames the method missed)."""
+    """Per-method (frames, 8) arrays of :func:`errors_of` for ``case`` (NaN rows: missed frames)."""
     scene = scene_of(case, seed)
     states = scene.initial_states()
     T = camera_pose(case)
@@ -150,7 +154,7 @@ def measure(case: Case, methods: dict[str, int], seed: int = 0) -> dict[str, np.
                 frame = cam.read()
                 dets = det.detect(frame, "target")
                 fit = est.fit(frame, dets[0]) if dets else None
-                rows.append(errors_of(fit, T, case, truth) if fit is not None else np.full(7, np.nan))
+                rows.append(errors_of(fit, T, case, truth) if fit is not None else np.full(8, np.nan))
             out[method] = np.array(rows)
     return out
 
@@ -175,7 +179,7 @@ def cases(quick: bool) -> list[Case]:
     return out
 
 
-HEAD = ("L", "W", "H", "c_along", "c_across", "c_z", "yaw")
+HEAD = ("L", "W", "H", "c_along", "c_across", "c_z", "yaw", "prim")
 
 
 def fmt_row(name: str, method: str, err: np.ndarray) -> str:
@@ -190,6 +194,7 @@ def fmt_row(name: str, method: str, err: np.ndarray) -> str:
         cells.append(
             "      -     " if np.isnan(bias[k]) else f"{bias[k] * scale:+6.1f}±{sd[k] * scale:<4.1f} "
         )
+    cells.append(f"{int(round(np.nansum(e[:, 7]))):>3}/{len(e):<3}")  # frames with the right primitive
     return f"{name:<44}{method:<10}{ok.sum():>3}/{len(err):<3}" + "".join(cells)
 
 
@@ -207,19 +212,22 @@ def main(argv: list[str] | None = None) -> int:
     print("Cuboid estimate error vs ground truth: bias ± spread over frames (mm; yaw deg); estimate - truth")
     print("c_along > 0: centre beyond the truth, away from the camera")
     print(f"{'case':<44}{'method':<10}{'fits':<7}" + "".join(f"{h:<12}" for h in HEAD))
-    worst = {"centre": 0.0, "width": 0.0}
+    worst = {m: {"centre": 0.0, "width": 0.0} for m in methods}
     for case in cases(args.quick):
         res = measure(case, methods, args.seed)
         for method, err in res.items():
             print(fmt_row(case.name(), method, err), flush=True)
-            if method == "depth" and not case.clutter and abs(case.distance_m - 1.0) < 1e-9:
-                b = np.nanmean(err, axis=0)
-                worst["centre"] = max(worst["centre"], float(np.hypot(b[3], b[4])), abs(float(b[5])))
-                worst["width"] = max(worst["width"], abs(float(b[1])))
-    print(
-        f"\ndepth, unoccluded at 1 m: worst |centre bias| {worst['centre'] * 1000:.1f} mm, "
-        f"worst |width bias| {worst['width'] * 1000:.1f} mm (target <= 3 mm); {time.monotonic() - t0:.0f} s"
-    )
+            if not case.clutter and abs(case.distance_m - 1.0) < 1e-9:
+                b, w = np.nanmean(err, axis=0), worst[method]
+                w["centre"] = max(w["centre"], float(np.hypot(b[3], b[4])), abs(float(b[5])))
+                w["width"] = max(w["width"], abs(float(b[1])))
+    print()
+    for method, w in worst.items():
+        print(
+            f"{method}, unoccluded at 1 m: worst |centre bias| {w['centre'] * 1000:.1f} mm, "
+            f"worst |width bias| {w['width'] * 1000:.1f} mm (target <= 3 mm)"
+        )
+    print(f"{time.monotonic() - t0:.0f} s")
     return 0
 
 

@@ -395,7 +395,7 @@ class MonocularCuboidEstimator:
         min_outline_points: int = 40,
         cylinder_rms_ratio: float = 0.8,
         ambiguous_rms_ratio: float = 1.25,
-        shading_threshold: float = 1.4,
+        shading_threshold: float = 1.45,
         max_outline_scale_px: float = 1.0,
         ill_posed_sd_m: float = 0.005,
         frame_id: str = "monitor/camera",
@@ -675,7 +675,12 @@ class MonocularCuboidEstimator:
             sil = _Silhouette(self.plane, K)
             box_fit = sil.fit("box", sil.box_start(corners), outline)
             cyl = sil.fit("cylinder", sil.cylinder_start(outline), outline)
-            shade = shading_contrast(frame.colour, outline.rows)
+            # Shading from the middle rows: below the top face, above most occluders (which
+            # stand on the same plane, in front, and hide the lower part first).
+            r, top, tall = outline.rows, outline.rows[0, 0], outline.rows[-1, 0] - outline.rows[0, 0]
+            shade = shading_contrast(
+                frame.colour, r[(r[:, 0] >= top + 0.25 * tall) & (r[:, 0] <= top + 0.6 * tall)]
+            )
             info.update(
                 box_rms_px=box_fit.rms_px,
                 cylinder_rms_px=cyl.rms_px,

@@ -1,13 +1,16 @@
-"""CubeSLAM-style single-image cuboid on clean analytic renders."""
+"""Single-image cuboid: CubeSLAM-style on clean analytic renders, and the outline fits (box or
+cylinder, decided from the image) on noisy frames of the simulated camera chain."""
 
 import math
 
 import numpy as np
 import pytest
 
+from benchmarks.accuracy import TABLE_HEIGHT_M, Case, camera_pose, scene_of
 from drivers.perception.cuboid_estimator import make_estimator
-from drivers.perception.cuboid_monocular import MonocularCuboidEstimator
+from drivers.perception.cuboid_monocular import MonocularCuboidEstimator, signed_distance_convex
 from sim_stubs.sim.analytic_scene import VGA, Box, frame, gt_detection, mean_corner_error_px, scene_at_range
+from sim_stubs.sim.camera import SimCamera, SimLabelDetector, support_plane
 
 
 @pytest.mark.parametrize("yaw_deg,y_m", [(0.0, 0.0), (20.0, 0.1), (35.0, -0.1), (60.0, 0.05), (80.0, 0.0)])
@@ -36,3 +39,103 @@ def test_monocular_dimensions_are_metric_through_the_ground_plane():
 def test_monocular_needs_the_support_plane():
     with pytest.raises(ValueError, match="plane"):
         make_estimator("monocular", plane=None)
+
+
+# ---- on frames of the simulated camera chain (renderer with colour noise -> RealSense device) ----
+
+BOTTLE = Case("cylinder", (0.06, 0.06, 0.205), 1.0, 0.0, 0.0)
+FACE_ON_BOX = Case("box", (0.08, 0.07, 0.125), 1.0, 0.0, 0.0)
+
+
+def _sim_frames(case, n, seed=0):
+    scene = scene_of(case, seed)
+    states, T = scene.initial_states(), camera_pose(case)
+    clock = {"t": 0.0}
+
+    def snapshot():
+        clock["t"] += 1 / 30
+        return states, T, clock["t"]
+
+    with SimCamera(scene, snapshot) as cam:
+        det = SimLabelDetector(cam)
+        out = []
+        for _ in range(n):
+            f = cam.read()
+            out.append((f, det.detect(f, "target")[0]))
+    return out, support_plane(T, TABLE_HEIGHT_M), T, scene.object_centre_m("target")
+
+
+def _centre_error_m(fit, T, truth):
+    c = fit.estimate.centre
+    return T[:3, :3] @ np.array([c.x_m, c.y_m, c.z_m]) + T[:3, 3] - truth
+
+
+def test_monocular_fits_the_bottle_from_its_silhouette_within_2mm():
+    frames, plane, T, truth = _sim_frames(BOTTLE, 1)
+    fit = MonocularCuboidEstimator(plane).fit(*frames[0])
+    assert fit.info["primitive"] == "cylinder"
+    assert fit.estimate.width_m == pytest.approx(0.06, abs=0.002)
+    assert fit.estimate.length_m == pytest.approx(0.06, abs=0.002)
+    assert fit.estimate.height_m == pytest.approx(0.205, abs=0.002)
+    assert np.linalg.norm(_centre_error_m(fit, T, truth)) < 0.002
+
+
+def test_monocular_fits_a_face_on_box_within_3mm():
+    frames, plane, T, truth = _sim_frames(FACE_ON_BOX, 1)
+    fit = MonocularCuboidEstimator(plane).fit(*frames[0])
+    assert fit.info["primitive"] == "box"
+    assert fit.estimate.length_m == pytest.approx(0.08, abs=0.003)
+    assert fit.estimate.width_m == pytest.approx(0.07, abs=0.003)
+    assert np.linalg.norm(_centre_error_m(fit, T, truth)) < 0.003
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        BOTTLE,
+        Case("cylinder", (0.08, 0.08, 0.09), 1.3, 0.0, 2.0),
+        FACE_ON_BOX,
+        Case("box", (0.07, 0.05, 0.20), 1.0, math.pi / 4, 0.0),
+    ],
+    ids=lambda c: c.name(),
+)
+def test_the_image_decides_between_box_and_cylinder_not_the_label(case):
+    (frame_det,), plane, _, _ = _sim_frames(case, 1)
+    assert frame_det[1].label == "target"  # the same label for every shape
+    assert MonocularCuboidEstimator(plane).fit(*frame_det).info["primitive"] == case.shape
+
+
+def test_repeated_frames_of_a_still_bottle_give_differing_monocular_estimates():
+    frames, plane, _, _ = _sim_frames(BOTTLE, 3)
+    mono = MonocularCuboidEstimator(plane)
+    ests = [mono.estimate(f, d) for f, d in frames]
+    assert len({(e.width_m, e.centre.x_m, e.centre.z_m) for e in ests}) == 3
+
+
+def test_monocular_edges_come_from_the_image_not_the_detector_box():
+    (frame_det,), plane, _, _ = _sim_frames(BOTTLE, 1)
+    f, d = frame_det
+    mono = MonocularCuboidEstimator(plane)
+    a = mono.estimate(f, d)
+    b = d.box
+    shifted = d.model_copy(
+        update={
+            "box": b.model_copy(update={"x1_px": b.x1_px - 2, "x2_px": b.x2_px + 1, "y2_px": b.y2_px + 2})
+        }
+    )
+    c = mono.estimate(f, shifted)
+    assert abs(c.width_m - a.width_m) < 0.0005
+    assert abs(c.centre.z_m - a.centre.z_m) < 0.0005
+
+
+def test_monocular_reports_the_spread_of_its_centre_and_width():
+    (frame_det,), plane, _, _ = _sim_frames(BOTTLE, 1)
+    e = MonocularCuboidEstimator(plane).estimate(*frame_det)
+    assert 0.0 < e.centre_sd_m < 0.003
+    assert 0.0 < e.width_sd_m < 0.003
+
+
+def test_signed_distance_to_a_convex_polygon_is_negative_inside():
+    square = np.array([[0.0, 0.0], [0.0, 2.0], [2.0, 2.0], [2.0, 0.0]])
+    d = signed_distance_convex(square, np.array([[1.0, 1.0], [3.0, 1.0], [1.0, -0.5]]))
+    assert d == pytest.approx([-1.0, 1.0, 0.5])

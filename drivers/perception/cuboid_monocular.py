@@ -1,19 +1,51 @@
-"""Single-image cuboid (CubeSLAM-style, Yang & Scherer 2019) with a known support plane.
+"""Single-image estimate of the whole object, box or cylinder, on a known support plane.
 
-Proposals: the object yaw is sampled around the camera-facing direction (+-45 deg, 6 deg steps;
-a cuboid repeats every 90 deg), which fixes the three vanishing points. For each yaw a contact
-point is sampled along the 2D box's bottom edge (CubeSLAM samples the top corner instead; with
-a known ground plane the bottom contact lifts to 3D exactly, which is the same one-parameter
-family). The remaining corners follow from ray intersections: the side extents from the
-left/right box edges, the depth from the top edge, the height from the remaining side; both
-2-face and 3-face configurations come out of the same construction because each box edge is
-matched against the extreme projected corner. Proposals that do not fit the box are dropped.
-Scoring is CubeSLAM's: Canny distance-transform error along the visible edges, LSD line-angle
-alignment with the vanishing points, and a skew prior. The best proposal is refined on a finer
-yaw/contact grid (coarse-to-fine), and is already 3D (ground-plane lift).
+The estimate is of the object, not of its 2D box: the primitive is fitted to the object's
+outline measured in the colour image, to a fraction of a pixel, and which primitive it is (box
+or vertical cylinder) is decided from the image, not from the detector's label.
 
-The construction is vectorised numpy over all proposals, written here because there is no
-library implementation of CubeSLAM's proposal geometry.
+1. **Outline** (:func:`outline_points`): the outermost colour-gradient edge along every row and
+   column of the detector's box (cv2.Sobel, parabolic sub-pixel peak), and the second edge below
+   the top (the near boundary of the top face). The detector's box only says where to look
+   (within ``search_px``); the edges, and so the estimate, carry the image's own noise.
+2. **Box start** (CubeSLAM, Yang & Scherer 2019): the object yaw is sampled around the
+   camera-facing direction (+-45 deg, 6 deg steps; a cuboid repeats every 90 deg), which fixes
+   the three vanishing points. For each yaw a contact point is sampled along the 2D box's
+   bottom edge (CubeSLAM samples the top corner instead; with a known ground plane the bottom
+   contact lifts to 3D exactly, which is the same one-parameter family). The remaining corners
+   follow from ray intersections: the side extents from the left/right box edges, the depth
+   from the top edge, the height from the remaining side; both 2-face and 3-face
+   configurations come out of the same construction because each box edge is matched against
+   the extreme projected corner. Proposals that do not fit the box are dropped. Scoring is
+   CubeSLAM's: Canny distance-transform error along the visible edges, LSD line-angle alignment
+   with the vanishing points, and a skew prior. The best proposal is refined on a finer
+   yaw/contact grid (coarse-to-fine), and is already 3D (ground-plane lift).
+3. **Outline fits** (:class:`_Silhouette`, scipy ``least_squares`` with a soft-L1 loss): a box
+   (centre, yaw, two sides, height) from the CubeSLAM start, and an upright cylinder (centre,
+   radius, height) from a closed-form start. The outline of an upright convex solid is the
+   convex hull of its projected vertices; for a cylinder that is the two tangent lines of its
+   side, which fix its diameter and axis, and the elliptic arcs of its end circles, which fix
+   the ground contact (on the known plane) and the top. A box seen face-on has a depth its
+   outline does not fix; the top face's near edge does, which is why it is fitted as well.
+4. **Decision**: the cylinder wins when its outline residual is clearly below the box's, or
+   not clearly above it and the side's shading varies across the rows as a curved surface's
+   does (:func:`shading_contrast`); else the box. The box outline fit replaces CubeSLAM's box
+   when its robust residual scale is small (CubeSLAM's box is kept otherwise).
+
+Assumed: the object stands upright on the known plane (the camera-to-plane transform is
+given), is convex, and is a box or a vertical cylinder; the image has no lens distortion
+(rectified) and the object's outline differs from its background in colour; its faces are
+untextured enough that the outermost edge along a row is the outline and that a box face is
+evenly lit. What an occluder hides is not modelled beyond the robust loss: the occluder's
+edges inside the outline count as outliers, so a large occlusion biases the fit (measured in
+``python -m benchmarks.accuracy``, the "occluded" cases). The covariance of the outline fit
+gives ``centre_sd_m`` and ``width_sd_m`` (independent edge errors of the residual scale, at
+least the 1/sqrt(12) px of pixel quantisation: a lower bound); a fit whose centre or width
+is not fixed by the image to ``ill_posed_sd_m`` is flagged ``info["ill_posed"]``.
+
+The CubeSLAM construction is vectorised numpy over all proposals, written here because there
+is no library implementation of CubeSLAM's proposal geometry; the outline scans and the
+convex-polygon distance are hand-written for the same reason (noted where they are).
 """
 
 from __future__ import annotations
@@ -179,15 +211,20 @@ def shading_contrast(image: np.ndarray, rows: np.ndarray, inset_px: float = 1.5)
     normal); a cylinder's side turns continuously, so its shading varies across the row. Per
     row the interior grey levels are fitted by two constants with the best split (cumulative
     sums, hand-written: O(n)); the median residual RMS over the rows is divided by the image
-    noise (median absolute pixel-to-pixel difference). About 1 for flat faces, several for a
-    shaded curved side.
+    noise, measured down the columns (an upright box face and an upright cylinder's side are
+    both uniform along the vertical, so the difference to the next row is noise alone). About
+    1 for flat faces, more for a shaded curved side.
+
+    Args:
+        rows: (k, 3) rows of the object: row, left and right x (:attr:`Outline.rows`), pixels.
+        inset_px: Pixels left out next to the outline (mixed with the background).
     """
     grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
     grey = grey.astype(np.float64)
-    res, noise = [], []
+    res, diffs = [], []
     for r, xl, xr in rows:
         a, b = int(math.ceil(xl + inset_px)), int(math.floor(xr - inset_px)) + 1
-        if b - a < 8:
+        if b - a < 8 or int(r) + 1 >= grey.shape[0]:
             continue
         g = grey[int(r), a:b]
         n = len(g)
@@ -196,10 +233,10 @@ def shading_contrast(image: np.ndarray, rows: np.ndarray, inset_px: float = 1.5)
         sse_l = c2[k - 1] - c1[k - 1] ** 2 / k
         sse_r = (c2[-1] - c2[k - 1]) - (c1[-1] - c1[k - 1]) ** 2 / (n - k)
         res.append(math.sqrt(max(float((sse_l + sse_r).min()), 0.0) / n))
-        noise.append(np.median(np.abs(np.diff(g))))
+        diffs.append(np.abs(grey[int(r) + 1, a:b] - g))
     if not res:
         return math.nan
-    sigma = max(float(np.median(noise)) / (0.6745 * math.sqrt(2.0)), 0.5)
+    sigma = max(float(np.median(np.concatenate(diffs))) / (0.6745 * math.sqrt(2.0)), 0.5)
     return float(np.median(res)) / sigma
 
 
@@ -395,7 +432,7 @@ class MonocularCuboidEstimator:
         min_outline_points: int = 40,
         cylinder_rms_ratio: float = 0.8,
         ambiguous_rms_ratio: float = 1.25,
-        shading_threshold: float = 1.45,
+        shading_threshold: float = 2.0,
         max_outline_scale_px: float = 1.0,
         ill_posed_sd_m: float = 0.005,
         frame_id: str = "monitor/camera",

@@ -289,12 +289,15 @@ class _Silhouette:
     which fix the diameter and the axis, and the elliptic arcs of its ends, which fix the
     ground contact and the top). The top face's outline is scored against the inner top points."""
 
-    def __init__(self, plane: SupportPlane, K: np.ndarray, n_theta: int = 72) -> None:
+    def __init__(self, plane: SupportPlane, K: np.ndarray, n_theta: int = 48) -> None:
         self.plane, self.K = plane, K
         self.e1, self.e2 = plane.basis()
         self.n, self.o = plane.normal, plane.origin()
         th = np.linspace(0.0, 2 * math.pi, n_theta, endpoint=False)
-        self.ring = np.cos(th)[:, None] * self.e1 + np.sin(th)[:, None] * self.e2
+        # Polygon of the end circles, vertices a little outside the circle so that its edges
+        # are on average on it (error r (1 - cos(pi/n)) / (1 + cos(pi/n)): 0.1 % of r).
+        grow = 2.0 / (1.0 + math.cos(math.pi / n_theta))
+        self.ring = grow * (np.cos(th)[:, None] * self.e1 + np.sin(th)[:, None] * self.e2)
 
     def vertices(self, primitive: str, x: np.ndarray) -> np.ndarray:
         """Bottom then top vertices (2k, 3), camera frame, metres."""
@@ -327,32 +330,56 @@ class _Silhouette:
                 r.append(np.zeros(len(outline.top_inner)))
         return np.concatenate(r)
 
-    def fit(self, primitive: str, x0: np.ndarray, outline: Outline, f_scale_px: float = 0.5) -> OutlineFit:
-        """Robust least squares (scipy, soft-L1) of the outline to the edge points, from ``x0``."""
+    def fit(
+        self,
+        primitive: str,
+        x0: np.ndarray,
+        outline: Outline,
+        f_scale_px: float = 0.5,
+        trim: float | None = 3.0,
+    ) -> OutlineFit:
+        """Robust least squares (scipy, soft-L1) of the outline to the edge points, from ``x0``.
+
+        With ``trim``, the points farther than ``trim`` robust scales (and 1 px) from the first
+        fit's outline are dropped and the fit is repeated: an occluder's or the background's
+        edges pull a soft-L1 fit by a constant force each, and are many where an occluder is.
+        ``rms_px`` and ``scale_px`` are of all the points (the model comparison sees them all).
+        """
         if primitive == "cylinder":
             lo, hi = [-np.inf, -np.inf, 0.002, 0.005], [np.inf, np.inf, 1.0, 2.0]
         else:
             lo, hi = [-np.inf, -np.inf, -np.inf, 0.005, 0.005, 0.005], [np.inf, np.inf, np.inf, 2.0, 2.0, 2.0]
-        x0 = np.clip(np.asarray(x0, float), np.array(lo) + 1e-6, np.array(hi) - 1e-6)
-        res = least_squares(
-            lambda x: self.residuals(primitive, x, outline),
-            x0,
-            bounds=(lo, hi),
-            loss="soft_l1",
-            f_scale=f_scale_px,
-            x_scale=np.full(len(x0), 0.01),
-            diff_step=1e-5,
-            max_nfev=100,
-        )
-        r = self.residuals(primitive, res.x, outline)
-        scale = _robust_scale(r)
+        x = np.clip(np.asarray(x0, float), np.array(lo) + 1e-6, np.array(hi) - 1e-6)
+        used = outline
+        for attempt in range(1 if trim is None else 2):
+            res = least_squares(
+                lambda p, o=used: self.residuals(primitive, p, o),
+                x,
+                bounds=(lo, hi),
+                loss="soft_l1",
+                f_scale=f_scale_px,
+                x_scale=np.full(len(x), 0.01),
+                diff_step=1e-5,
+                max_nfev=100,
+            )
+            x = res.x
+            r = self.residuals(primitive, x, outline)
+            scale = _robust_scale(r)
+            if attempt == 0 and trim is not None:
+                keep = np.abs(r) <= max(trim * scale, 1.0)
+                n = len(outline.points)
+                if keep.all() or keep[:n].sum() < 10:
+                    break
+                used = dataclasses.replace(
+                    outline, points=outline.points[keep[:n]], top_inner=outline.top_inner[keep[n:]]
+                )
         # Covariance for independent edge errors of the residual scale (at least the 1/sqrt(12)
         # px of pixel quantisation). A direction the image does not fix has a near-zero
         # eigenvalue and comes out with a large variance instead of failing.
         s = max(scale, 1.0 / math.sqrt(12.0))
         w, V = np.linalg.eigh(res.jac.T @ res.jac)
         cov = (V / np.maximum(w, 1e-12 * max(float(w.max()), 1e-300))) @ V.T * (s * s)
-        return OutlineFit(primitive, res.x, cov, scale, float(np.sqrt(np.mean(r * r))), len(r))
+        return OutlineFit(primitive, x, cov, scale, float(np.sqrt(np.mean(r * r))), len(r))
 
     def cylinder_start(self, outline: Outline) -> np.ndarray:
         """Closed-form start from the outline's extremes: the ground contact below the middle,

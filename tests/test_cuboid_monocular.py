@@ -84,6 +84,7 @@ def test_monocular_fits_a_face_on_box_within_3mm():
     frames, plane, T, truth = _sim_frames(FACE_ON_BOX, 1)
     fit = MonocularCuboidEstimator(plane).fit(*frames[0])
     assert fit.info["primitive"] == "box"
+    assert not fit.info["ill_posed"]
     assert fit.estimate.length_m == pytest.approx(0.08, abs=0.003)
     assert fit.estimate.width_m == pytest.approx(0.07, abs=0.003)
     assert np.linalg.norm(_centre_error_m(fit, T, truth)) < 0.003
@@ -133,6 +134,14 @@ def test_monocular_reports_the_spread_of_its_centre_and_width():
     e = MonocularCuboidEstimator(plane).estimate(*frame_det)
     assert 0.0 < e.centre_sd_m < 0.003
     assert 0.0 < e.width_sd_m < 0.003
+
+
+def test_a_face_on_box_with_its_top_out_of_sight_is_flagged_ill_posed():
+    # 42 cm tall on the 25 cm table: the top is above the 60 cm camera, so no edge fixes the depth.
+    (frame_det,), plane, _, _ = _sim_frames(Case("box", (0.08, 0.07, 0.42), 1.0, 0.0, 0.0), 1)
+    fit = MonocularCuboidEstimator(plane).fit(*frame_det)
+    assert fit.info["ill_posed"]
+    assert fit.estimate.centre_sd_m > 0.005
 
 
 def test_signed_distance_to_a_convex_polygon_is_negative_inside():

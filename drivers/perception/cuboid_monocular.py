@@ -727,29 +727,43 @@ class MonocularCuboidEstimator:
         box = (b.x1_px, b.y1_px, b.x2_px, b.y2_px)
         K = frame.intrinsics.matrix()
         best = self.cubeslam(frame.colour, box, K)
-        if not best:
-            return None
-        corners, yaw, dims, h, _, score, n_prop = best
-        info = {"n_proposals": int(n_prop), "score": float(score), "primitive": "box", "ill_posed": False}
-        e1, e2 = self.plane.basis()
-        footprint = corners[:4].mean(axis=0)
-        centre_uv, dims_ab, angle, sd = (float(footprint @ e1), float(footprint @ e2)), dims, yaw, None
         outline = outline_points(frame.colour, box)
-        if len(outline.points) >= self.min_outline_points:
+        enough = len(outline.points) >= self.min_outline_points
+        if not best and not enough:
+            return None
+        n_prop = best[-1] if best else 0
+        info = {
+            "n_proposals": int(n_prop),
+            "score": float(best[5]) if best else math.nan,
+            "primitive": "box",
+            "ill_posed": False,
+        }
+        centre_uv, sd = None, None
+        if best:
+            corners, angle, dims_ab, h = best[:4]
+            e1, e2 = self.plane.basis()
+            footprint = corners[:4].mean(axis=0)
+            centre_uv = (float(footprint @ e1), float(footprint @ e2))
+        if enough:
             sil = _Silhouette(self.plane, K)
-            box_fit = sil.fit("box", sil.box_start(corners), outline)
-            cyl = sil.fit("cylinder", sil.cylinder_start(outline), outline)
+            cyl_start = sil.cylinder_start(outline)
+            if best:
+                box_start = sil.box_start(corners)
+            else:  # no CubeSLAM proposal (e.g. the top face is out of sight): a square start
+                u0, v0, r0, h0 = cyl_start
+                box_start = np.array([u0, v0, math.atan2(v0, u0), 2 * r0, 2 * r0, h0])
+            box_fit = sil.fit("box", box_start, outline)
+            cyl = sil.fit("cylinder", cyl_start, outline)
             # Shading from the middle rows: below the top face, above most occluders (which
             # stand on the same plane, in front, and hide the lower part first).
-            r, top, tall = outline.rows, outline.rows[0, 0], outline.rows[-1, 0] - outline.rows[0, 0]
+            rows, top, tall = outline.rows, outline.rows[0, 0], outline.rows[-1, 0] - outline.rows[0, 0]
             shade = shading_contrast(
-                frame.colour, r[(r[:, 0] >= top + 0.25 * tall) & (r[:, 0] <= top + 0.6 * tall)]
+                frame.colour, rows[(rows[:, 0] >= top + 0.25 * tall) & (rows[:, 0] <= top + 0.6 * tall)]
             )
             info.update(
                 box_rms_px=box_fit.rms_px,
                 cylinder_rms_px=cyl.rms_px,
                 shading_contrast=shade,
-                outline_fit=True,
             )
             ratio = cyl.rms_px / max(box_fit.rms_px, 1e-9)
             curved = math.isfinite(shade) and shade > self.shading_threshold
@@ -759,7 +773,7 @@ class MonocularCuboidEstimator:
                 centre_uv, dims_ab, h = (u, v), (2 * r, 2 * r), h
                 angle = math.atan2(v, u)  # a cylinder has no yaw: the direction from the camera
                 sd = (math.sqrt(0.5 * (cyl.cov[0, 0] + cyl.cov[1, 1])), 2 * math.sqrt(cyl.cov[2, 2]))
-            elif box_fit.scale_px <= self.max_outline_scale_px:
+            elif box_fit.scale_px <= self.max_outline_scale_px or not best:
                 u, v, angle, a, bb, h = box_fit.params
                 centre_uv, dims_ab = (u, v), (a, bb)
                 k_w = 3 if a >= bb else 4  # the shorter side is the width
@@ -767,6 +781,8 @@ class MonocularCuboidEstimator:
                     math.sqrt(0.5 * (box_fit.cov[0, 0] + box_fit.cov[1, 1])),
                     math.sqrt(box_fit.cov[k_w, k_w]),
                 )
+        if centre_uv is None:
+            return None
         if sd is not None:
             info["ill_posed"] = bool(max(sd) > self.ill_posed_sd_m)
         fit = make_cuboid(

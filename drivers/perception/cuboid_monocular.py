@@ -240,24 +240,41 @@ def shading_contrast(image: np.ndarray, rows: np.ndarray, inset_px: float = 1.5)
     return float(np.median(res)) / sigma
 
 
+def _closest_on_convex(poly: np.ndarray, pts: np.ndarray):
+    """Signed distance of ``pts`` (n, 2) to the boundary of the convex polygon ``poly`` (m, 2)
+    (negative inside), the index of the nearest edge, the position ``t`` (0..1) of the closest
+    point on it, and the gradient ``g`` (n, 2) of the distance with respect to that closest
+    point (minus the outward unit normal there). Vectorised numpy (cv2.pointPolygonTest takes
+    one point per call and gives no closest point)."""
+    ab = np.roll(poly, -1, axis=0) - poly
+    abx, aby = ab[:, 0], ab[:, 1]
+    apx, apy = pts[:, :1] - poly[:, 0], pts[:, 1:] - poly[:, 1]  # (n, m)
+    t = np.clip((apx * abx + apy * aby) / np.maximum(abx * abx + aby * aby, 1e-12), 0.0, 1.0)
+    ox, oy = apx - t * abx, apy - t * aby  # closest point -> point, per edge
+    k = np.argmin(ox * ox + oy * oy, axis=1)
+    rows = np.arange(len(pts))
+    okx, oky, tk = ox[rows, k], oy[rows, k], t[rows, k]
+    d = np.sqrt(okx * okx + oky * oky)
+    orient = math.copysign(1.0, -float(np.sum(abx * (poly[:, 1] + 0.5 * aby))))  # polygon's turn
+    inside = np.all((abx * apy - aby * apx) * orient >= 0, axis=1)
+    sign = np.where(inside, -1.0, 1.0)
+    # Outward normal at the closest point: along the offset, or the edge's normal on the edge.
+    e = ab[k] / np.maximum(np.hypot(abx[k], aby[k]), 1e-12)[:, None]
+    edge_out = orient * np.stack([e[:, 1], -e[:, 0]], axis=1)
+    safe = np.maximum(d, 1e-12)
+    out = np.where((d > 1e-9)[:, None], (sign / safe)[:, None] * np.stack([okx, oky], axis=1), edge_out)
+    return sign * d, k, tk, -out
+
+
 def signed_distance_convex(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Signed distance of ``pts`` (n, 2) to the boundary of the convex polygon ``poly`` (m, 2),
-    negative inside. Vectorised numpy (cv2.pointPolygonTest takes one point per call)."""
-    a, ab = poly, np.roll(poly, -1, axis=0) - poly
-    ap = pts[:, None, :] - a[None]
-    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
-    d = np.linalg.norm(ap - t[..., None] * ab, axis=-1).min(-1)
-    cross = ab[None, :, 0] * ap[..., 1] - ab[None, :, 1] * ap[..., 0]
-    area = float(np.sum(ab[:, 0] * (a[:, 1] + 0.5 * ab[:, 1])))  # trapezoid sum: minus the signed area
-    inside = np.all(cross * math.copysign(1.0, -area) >= 0, axis=1)
-    return np.where(inside, -d, d)
+    negative inside."""
+    return _closest_on_convex(poly, pts)[0]
 
 
-def _hull(uv: np.ndarray) -> np.ndarray:
-    """Convex hull of float64 image points; cv2.convexHull picks the vertices (float32 input),
-    the float64 coordinates are kept so finite-difference Jacobians stay smooth."""
-    idx = cv2.convexHull(uv.astype(np.float32), returnPoints=False).reshape(-1)
-    return uv[idx]
+def _hull_index(uv: np.ndarray) -> np.ndarray:
+    """Vertex indices of the convex hull of image points (cv2.convexHull, float32 input)."""
+    return cv2.convexHull(uv.astype(np.float32), returnPoints=False).reshape(-1)
 
 
 def _robust_scale(r: np.ndarray) -> float:
@@ -299,36 +316,89 @@ class _Silhouette:
         grow = 2.0 / (1.0 + math.cos(math.pi / n_theta))
         self.ring = grow * (np.cos(th)[:, None] * self.e1 + np.sin(th)[:, None] * self.e2)
 
-    def vertices(self, primitive: str, x: np.ndarray) -> np.ndarray:
-        """Bottom then top vertices (2k, 3), camera frame, metres."""
+    _BOX_SIGNS = np.array(
+        [[1, 1, 0], [-1, 1, 0], [-1, -1, 0], [1, -1, 0], [1, 1, 1], [-1, 1, 1], [-1, -1, 1], [1, -1, 1]],
+        float,
+    )
+
+    def vertices(self, primitive: str, x: np.ndarray, jac: bool = False):
+        """Bottom then top vertices (k, 3), camera frame, metres; with ``jac`` also their
+        derivatives (k, 3, len(x)) (the vertices are linear in everything but the yaw)."""
+        x = np.asarray(x, float)
         if primitive == "cylinder":
             u, v, r, h = x
-            base = self.o + u * self.e1 + v * self.e2 + r * self.ring
-        else:
-            u, v, yaw, a, b, h = x
-            da = math.cos(yaw) * self.e1 + math.sin(yaw) * self.e2
-            db = np.cross(self.n, da)
-            c = self.o + u * self.e1 + v * self.e2
-            base = np.array(
-                [c + sa * a / 2 * da + sb * b / 2 * db for sa, sb in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+            z = np.repeat([0.0, 1.0], len(self.ring))[:, None]
+            ring = np.concatenate([self.ring, self.ring])
+            p = self.o + u * self.e1 + v * self.e2 + r * ring + z * h * self.n
+            if not jac:
+                return p
+            d = np.stack(
+                [np.broadcast_to(self.e1, p.shape), np.broadcast_to(self.e2, p.shape), ring, z * self.n], -1
             )
-        return np.concatenate([base, base + h * self.n])
+            return p, d
+        u, v, yaw, a, b, h = x
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        da, db = c * self.e1 + s_ * self.e2, c * self.e2 - s_ * self.e1  # db = n x da (e2 = n x e1)
+        sa, sb, z = self._BOX_SIGNS[:, :1], self._BOX_SIGNS[:, 1:2], self._BOX_SIGNS[:, 2:]
+        p = self.o + u * self.e1 + v * self.e2 + sa * (a / 2) * da + sb * (b / 2) * db + z * h * self.n
+        if not jac:
+            return p
+        d_yaw = sa * (a / 2) * db - sb * (b / 2) * da
+        d = np.stack(
+            [
+                np.broadcast_to(self.e1, p.shape),
+                np.broadcast_to(self.e2, p.shape),
+                d_yaw,
+                sa / 2 * da,
+                sb / 2 * db,
+                z * self.n,
+            ],
+            -1,
+        )
+        return p, d
 
-    def residuals(self, primitive: str, x: np.ndarray, outline: Outline) -> np.ndarray:
+    def residuals(self, primitive: str, x: np.ndarray, outline: Outline, jac: bool = False):
         """Signed distances, pixels: outline points to the projected hull, inner top points to
-        the projected top face (when the camera is above the top)."""
-        p = self.vertices(primitive, x)
+        the projected top face (when the camera is above the top); with ``jac`` also their
+        Jacobian (n, len(x)).
+
+        The Jacobian is the chain rule: each distance moves with the two vertices of its
+        nearest hull edge (weights 1 - t and t, along the normal), and those with the
+        parameters through the pinhole projection.
+        """
+        p, dp = self.vertices(primitive, x, jac=True) if jac else (self.vertices(primitive, x), None)
         n_all = len(outline.points) + len(outline.top_inner)
         if (p[:, 2] <= 0.05).any():
-            return np.full(n_all, 1e3)
+            return (np.full(n_all, 1e3), np.zeros((n_all, len(x)))) if jac else np.full(n_all, 1e3)
         uv = _project(p, self.K)
-        r = [signed_distance_convex(_hull(uv), outline.points)]
+        sets = [(outline.points, np.arange(len(uv)))]
         if len(outline.top_inner):
-            if self.plane.offset_m > x[-1] + 1e-3:
-                r.append(signed_distance_convex(_hull(uv[len(uv) // 2 :]), outline.top_inner))
-            else:
-                r.append(np.zeros(len(outline.top_inner)))
-        return np.concatenate(r)
+            sets.append(
+                (
+                    outline.top_inner,
+                    np.arange(len(uv) // 2, len(uv)) if self.plane.offset_m > x[-1] + 1e-3 else None,
+                )
+            )
+        duv = None
+        if jac:  # pinhole projection's derivative: f (dX Z - X dZ) / Z^2
+            zc = p[:, 2:3]
+            f = np.array([self.K[0, 0], self.K[1, 1]])[None, :, None]
+            duv = f * (dp[:, :2, :] * zc[..., None] - p[:, :2, None] * dp[:, 2:3, :]) / (zc * zc)[..., None]
+        r, J = [], []
+        for pts, verts in sets:
+            if verts is None:  # the top face is out of sight: these points say nothing
+                r.append(np.zeros(len(pts)))
+                J.append(np.zeros((len(pts), len(x))))
+                continue
+            idx = verts[_hull_index(uv[verts])]
+            d, k, t, g = _closest_on_convex(uv[idx], pts)
+            r.append(d)
+            if jac:
+                ia, ib = idx[k], idx[(k + 1) % len(idx)]
+                da = np.einsum("nc,ncp->np", g, duv[ia])
+                db = np.einsum("nc,ncp->np", g, duv[ib])
+                J.append((1 - t)[:, None] * da + t[:, None] * db)
+        return (np.concatenate(r), np.concatenate(J)) if jac else np.concatenate(r)
 
     def fit(
         self,
@@ -352,14 +422,23 @@ class _Silhouette:
         x = np.clip(np.asarray(x0, float), np.array(lo) + 1e-6, np.array(hi) - 1e-6)
         used = outline
         for attempt in range(1 if trim is None else 2):
+            memo = {}
+
+            def both(p, o=used, memo=memo):  # residuals and Jacobian share the hull and distances
+                key = p.tobytes()
+                if key not in memo:
+                    memo.clear()
+                    memo[key] = self.residuals(primitive, p, o, jac=True)
+                return memo[key]
+
             res = least_squares(
-                lambda p, o=used: self.residuals(primitive, p, o),
+                lambda p, both=both: both(p)[0],
                 x,
+                jac=lambda p, both=both: both(p)[1],
                 bounds=(lo, hi),
                 loss="soft_l1",
                 f_scale=f_scale_px,
                 x_scale=np.full(len(x), 0.01),
-                diff_step=1e-5,
                 max_nfev=100,
             )
             x = res.x
@@ -684,10 +763,11 @@ class MonocularCuboidEstimator:
         return dn + self.weight_angle * an + self.weight_skew * skew, dist_err, ang
 
     # ---- interface --------------------------------------------------------------------------
-    def cubeslam(self, image: np.ndarray, box, K: np.ndarray):
-        """CubeSLAM's search on a 2D box: coarse yaw/contact grid, then a finer one around the
-        winner. Returns (corners (8, 3), plane yaw, (a, b), height, contact px, score, number of
-        proposals) of the best proposal, or None when none fits the box."""
+    def cubeslam(self, image: np.ndarray, box, K: np.ndarray, refine: bool | None = None):
+        """CubeSLAM's search on a 2D box: coarse yaw/contact grid, then (``refine``, default the
+        estimator's) a finer one around the winner. Returns (corners (8, 3), plane yaw, (a, b),
+        height, contact px, score, number of proposals) of the best proposal, or None when none
+        fits the box."""
         cues = self._image_cues(image, box)
         # Camera-facing yaw: the viewing direction through the box centre, in the plane basis.
         e1, e2 = self.plane.basis()
@@ -698,7 +778,7 @@ class MonocularCuboidEstimator:
         contacts = np.linspace(box[0] + 0.5, box[2] - 0.5, self.n_contacts)
         best = self._best(box, K, yaws, contacts, cues)
         n_prop = best[-1] if best else 0
-        if best and self.refine:
+        if best and (self.refine if refine is None else refine):
             step = math.radians(1.0)
             fine_yaws = best[1] + np.arange(-self.yaw_step_rad, self.yaw_step_rad + 1e-9, step)
             w = (box[2] - box[0]) / max(self.n_contacts - 1, 1)
@@ -726,9 +806,10 @@ class MonocularCuboidEstimator:
         b = detection.box
         box = (b.x1_px, b.y1_px, b.x2_px, b.y2_px)
         K = frame.intrinsics.matrix()
-        best = self.cubeslam(frame.colour, box, K)
         outline = outline_points(frame.colour, box)
         enough = len(outline.points) >= self.min_outline_points
+        # With an outline, CubeSLAM's coarse grid is start enough: the outline fit refines it.
+        best = self.cubeslam(frame.colour, box, K, refine=self.refine and not enough)
         if not best and not enough:
             return None
         n_prop = best[-1] if best else 0

@@ -137,7 +137,11 @@ class Outline:
 
 
 def outline_points(
-    image: np.ndarray, box: tuple[float, float, float, float], search_px: int = 4, floor: float = 40.0
+    image: np.ndarray,
+    box: tuple[float, float, float, float],
+    search_px: int = 4,
+    floor: float = 40.0,
+    max_lines: int = 96,
 ) -> Outline:
     """The object's outline inside (and ``search_px`` around) a 2D box, from the image gradients.
 
@@ -151,6 +155,9 @@ def outline_points(
     Args:
         image: BGR (or grey) image.
         box: (x1, y1, x2, y2) pixels; the edges may be off by up to ``search_px``.
+        max_lines: Most rows (and columns) whose points are returned; a larger object gives
+            every k-th (the fits' cost grows with the points, their information hardly: the
+            edge errors of neighbouring rows are correlated). All rows are scanned for ``rows``.
         floor: Smallest gradient norm that counts as an edge (Sobel units; colour noise of ~2 DN
             gives ~15).
     """
@@ -170,15 +177,20 @@ def outline_points(
     lo_y, hi_y = max(1, int(round(y1)) - Y1 - search_px), min(Y2 - Y1 - 1, int(round(y2)) - Y1 + search_px)
     mid_x, mid_y = int(0.5 * (x1 + x2)) - X1, int(0.5 * (y1 + y2)) - Y1
     pts, inner, rows = [], [], {}
-    for r in range(max(1, int(math.ceil(y1)) - Y1), min(Y2 - Y1 - 1, int(math.floor(y2)) - Y1)):
+    r0, r1 = max(1, int(math.ceil(y1)) - Y1), min(Y2 - Y1 - 1, int(math.floor(y2)) - Y1)
+    c0, c1 = max(1, int(math.ceil(x1)) - X1), min(X2 - X1 - 1, int(math.floor(x2)) - X1)
+    row_step = max(1, math.ceil((r1 - r0) / max_lines))
+    col_step = max(1, math.ceil((c1 - c0) / max_lines))
+    for r in range(r0, r1):
         left_p, right_p = gx[r, lo_x : mid_x + 1], gx[r, mid_x:hi_x][::-1]
         i, j = _first_peak(left_p, floor), _first_peak(right_p, floor)
         if i is None or j is None:
             continue
         xl, xr = lo_x + _subpixel(left_p, i), hi_x - 1 - _subpixel(right_p, j)
         rows[r] = (xl, xr)
-        pts += [(xl, r), (xr, r)]
-    for c in range(max(1, int(math.ceil(x1)) - X1), min(X2 - X1 - 1, int(math.floor(x2)) - X1)):
+        if (r - r0) % row_step == 0:
+            pts += [(xl, r), (xr, r)]
+    for c in range(c0, c1, col_step):
         top_p, bottom_p = gy[lo_y : mid_y + 1, c], gy[mid_y:hi_y, c][::-1]
         for prof, to_y, is_top in (
             (top_p, lambda t: lo_y + t, True),
@@ -411,7 +423,7 @@ class _Silhouette:
         """Robust least squares (scipy, soft-L1) of the outline to the edge points, from ``x0``.
 
         With ``trim``, the points farther than ``trim`` robust scales (and 1 px) from the first
-        fit's outline are dropped and the fit is repeated: an occluder's or the background's
+        fit's outline are dropped (when more than 2 % are) and the fit is repeated: an occluder's or the background's
         edges pull a soft-L1 fit by a constant force each, and are many where an occluder is.
         ``rms_px`` and ``scale_px`` are of all the points (the model comparison sees them all).
         """
@@ -440,6 +452,8 @@ class _Silhouette:
                 f_scale=f_scale_px,
                 x_scale=np.full(len(x), 0.01),
                 max_nfev=100,
+                ftol=1e-6,  # of the cost: ~1e-4 px of RMS, far below the edges' quantisation
+                xtol=1e-6,
             )
             x = res.x
             r = self.residuals(primitive, x, outline)
@@ -447,7 +461,7 @@ class _Silhouette:
             if attempt == 0 and trim is not None:
                 keep = np.abs(r) <= max(trim * scale, 1.0)
                 n = len(outline.points)
-                if keep.all() or keep[:n].sum() < 10:
+                if keep.mean() > 0.98 or keep[:n].sum() < 10:  # nothing worth a second pass
                     break
                 used = dataclasses.replace(
                     outline, points=outline.points[keep[:n]], top_inner=outline.top_inner[keep[n:]]

@@ -1,6 +1,7 @@
 """Cuboid estimates of the whole object on frames from the simulated camera chain (renderer with
 depth and colour noise -> RealSense software device -> simulated detector -> estimator), at the
-site's monitor camera 1 m from the object: centre and width within the 3 mm target."""
+site's monitor camera 1 m from the object: centre and width within the 3 mm target, for the
+depth and the monocular method."""
 
 import math
 
@@ -16,8 +17,8 @@ TARGET_M = 0.003
 FRAMES = 10
 
 
-def _bias(case):
-    err = measure(case, {"depth": FRAMES})["depth"]
+def _bias(case, method="depth", frames=FRAMES):
+    err = measure(case, {method: frames})[method]
     assert not np.isnan(err[:, :6]).any(), "the estimator missed a frame"  # column 6: yaw, NaN for a cylinder
     return np.mean(err, axis=0)  # L, W, H, centre along, across, z, yaw
 
@@ -31,6 +32,18 @@ def test_depth_estimate_of_the_bottle_at_1m_is_unbiased_in_centre_and_width():
 
 def test_depth_estimate_of_a_yawed_box_at_1m_is_unbiased_in_centre_and_width():
     bias = _bias(Case("box", (0.07, 0.05, 0.20), 1.0, 0.6, 0.0))
+    assert abs(bias[1]) <= TARGET_M, f"width bias {bias[1] * 1000:.1f} mm"
+    assert math.hypot(bias[3], bias[4]) <= TARGET_M, f"centre bias {bias[3:5] * 1000} mm"
+    assert abs(bias[5]) <= TARGET_M
+
+
+@pytest.mark.parametrize(
+    "case",
+    [Case("cylinder", (0.06, 0.06, 0.205), 1.0, 0.0, 0.0), Case("box", (0.07, 0.05, 0.20), 1.0, 0.6, 0.0)],
+    ids=lambda c: c.name(),
+)
+def test_monocular_estimate_at_1m_is_unbiased_in_centre_and_width(case):
+    bias = _bias(case, "monocular", frames=3)
     assert abs(bias[1]) <= TARGET_M, f"width bias {bias[1] * 1000:.1f} mm"
     assert math.hypot(bias[3], bias[4]) <= TARGET_M, f"centre bias {bias[3:5] * 1000} mm"
     assert abs(bias[5]) <= TARGET_M

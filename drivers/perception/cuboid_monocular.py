@@ -423,8 +423,9 @@ class _Silhouette:
         """Robust least squares (scipy, soft-L1) of the outline to the edge points, from ``x0``.
 
         With ``trim``, the points farther than ``trim`` robust scales (and 1 px) from the first
-        fit's outline are dropped (when more than 2 % are) and the fit is repeated: an occluder's or the background's
-        edges pull a soft-L1 fit by a constant force each, and are many where an occluder is.
+        fit's outline are dropped (when more than 2 % are) and the fit is repeated: an
+        occluder's or the background's edges pull a soft-L1 fit by a constant force each, and
+        are many where an occluder is.
         ``rms_px`` and ``scale_px`` are of all the points (the model comparison sees them all).
         """
         if primitive == "cylinder":

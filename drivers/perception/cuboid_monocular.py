@@ -534,6 +534,9 @@ class MonocularCuboidEstimator:
             CubeSLAM's box, pixels (an occluder's edges inflate the RMS, not the scale).
         ill_posed_sd_m: Standard deviation of the centre or the width above which the fit is
             flagged ``ill_posed``, metres.
+        restart_scale_px: Robust residual scale of the box outline fit above which it is
+            restarted from CubeSLAM's yaw +- ``yaw_step_rad`` (a local minimum), pixels; edges
+            quantised to whole pixels alone give ~0.3.
         frame_id: Frame name of the outputs.
     """
 
@@ -556,6 +559,7 @@ class MonocularCuboidEstimator:
         shading_threshold: float = 2.0,
         max_outline_scale_px: float = 1.0,
         ill_posed_sd_m: float = 0.005,
+        restart_scale_px: float = 0.4,
         frame_id: str = "monitor/camera",
     ) -> None:
         if plane is None:
@@ -577,6 +581,7 @@ class MonocularCuboidEstimator:
         self.shading_threshold = shading_threshold
         self.max_outline_scale_px = max_outline_scale_px
         self.ill_posed_sd_m = ill_posed_sd_m
+        self.restart_scale_px = restart_scale_px
         self.frame_id = frame_id
         self._lsd = cv2.createLineSegmentDetector() if hasattr(cv2, "createLineSegmentDetector") else None
 
@@ -823,8 +828,7 @@ class MonocularCuboidEstimator:
         K = frame.intrinsics.matrix()
         outline = outline_points(frame.colour, box)
         enough = len(outline.points) >= self.min_outline_points
-        # With an outline, CubeSLAM's coarse grid is start enough: the outline fit refines it.
-        best = self.cubeslam(frame.colour, box, K, refine=self.refine and not enough)
+        best = self.cubeslam(frame.colour, box, K)
         if not best and not enough:
             return None
         n_prop = best[-1] if best else 0
@@ -849,6 +853,10 @@ class MonocularCuboidEstimator:
                 u0, v0, r0, h0 = cyl_start
                 box_start = np.array([u0, v0, math.atan2(v0, u0), 2 * r0, 2 * r0, h0])
             box_fit = sil.fit("box", box_start, outline)
+            if box_fit.scale_px > self.restart_scale_px:  # a poor fit: try the neighbouring yaws too
+                for dyaw in (-self.yaw_step_rad, self.yaw_step_rad):
+                    other = sil.fit("box", box_start + np.array([0, 0, dyaw, 0, 0, 0]), outline)
+                    box_fit = other if other.scale_px < box_fit.scale_px else box_fit
             cyl = sil.fit("cylinder", cyl_start, outline)
             # Shading from the middle rows: below the top face, above most occluders (which
             # stand on the same plane, in front, and hide the lower part first).

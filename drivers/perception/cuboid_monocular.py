@@ -27,9 +27,10 @@ or vertical cylinder) is decided from the image, not from the detector's label.
    side, which fix its diameter and axis, and the elliptic arcs of its end circles, which fix
    the ground contact (on the known plane) and the top. A box seen face-on has a depth its
    outline does not fix; the top face's near edge does, which is why it is fitted as well.
-4. **Decision**: the cylinder wins when its outline residual is clearly below the box's, or
-   not clearly above it and the side's shading varies across the rows as a curved surface's
-   does (:func:`shading_contrast`); else the box. The box outline fit replaces CubeSLAM's box
+4. **Decision**: the cylinder wins when the side's shading varies across the rows as a
+   curved surface's does (:func:`shading_contrast`) and its outline residual is not clearly
+   above the box's (or, when the object is too narrow for the shading, when its outline
+   residual is clearly below the box's); else the box. The box outline fit replaces CubeSLAM's box
    when its robust residual scale is small (CubeSLAM's box is kept otherwise).
 
 Assumed: the object stands upright on the known plane (the camera-to-plane transform is
@@ -300,7 +301,9 @@ class OutlineFit:
 
     ``params`` are the plane coordinates (u, v) of the footprint centre, metres, then for a
     cylinder (radius, height) and for a box (yaw, side a, side b, height), metres/radians.
-    ``rms_px`` is the residual RMS (the model comparison), ``scale_px`` its robust scale.
+    ``rms_px`` is the residual RMS with each residual capped at 2 px (the model comparison: a
+    wrong primitive misfits many points by a pixel or two, a stray edge is one point far off),
+    ``scale_px`` the robust scale of the residuals.
     """
 
     primitive: str
@@ -318,7 +321,7 @@ class _Silhouette:
     which fix the diameter and the axis, and the elliptic arcs of its ends, which fix the
     ground contact and the top). The top face's outline is scored against the inner top points."""
 
-    def __init__(self, plane: SupportPlane, K: np.ndarray, n_theta: int = 48) -> None:
+    def __init__(self, plane: SupportPlane, K: np.ndarray, n_theta: int = 32) -> None:
         self.plane, self.K = plane, K
         self.e1, self.e2 = plane.basis()
         self.n, self.o = plane.normal, plane.origin()
@@ -473,7 +476,8 @@ class _Silhouette:
         s = max(scale, 1.0 / math.sqrt(12.0))
         w, V = np.linalg.eigh(res.jac.T @ res.jac)
         cov = (V / np.maximum(w, 1e-12 * max(float(w.max()), 1e-300))) @ V.T * (s * s)
-        return OutlineFit(primitive, x, cov, scale, float(np.sqrt(np.mean(r * r))), len(r))
+        rms = float(np.sqrt(np.mean(np.minimum(r * r, 4.0))))  # a stray edge counts as 2 px at most
+        return OutlineFit(primitive, x, cov, scale, rms, len(r))
 
     def cylinder_start(self, outline: Outline) -> np.ndarray:
         """Closed-form start from the outline's extremes: the ground contact below the middle,
@@ -526,9 +530,10 @@ class MonocularCuboidEstimator:
         max_skew: Aspect ratio above which the skew prior penalises.
         refine: Run CubeSLAM's finer yaw/contact grid around the coarse winner.
         min_outline_points: Fewest outline points for the outline fits (else CubeSLAM alone).
-        cylinder_rms_ratio: The cylinder wins when its outline RMS is below this fraction of
-            the box's ...
-        ambiguous_rms_ratio: ... or below this fraction and the shading says curved.
+        cylinder_rms_ratio: Without a shading measurement (a narrow object), the cylinder
+            wins when its outline RMS is below this fraction of the box's.
+        ambiguous_rms_ratio: With one, it wins when the shading says curved and its outline
+            RMS is below this fraction of the box's.
         shading_threshold: :func:`shading_contrast` above which the side is curved.
         max_outline_scale_px: Largest robust residual scale of a box outline fit that replaces
             CubeSLAM's box, pixels (an occluder's edges inflate the RMS, not the scale).
@@ -858,11 +863,17 @@ class MonocularCuboidEstimator:
                     other = sil.fit("box", box_start + np.array([0, 0, dyaw, 0, 0, 0]), outline)
                     box_fit = other if other.scale_px < box_fit.scale_px else box_fit
             cyl = sil.fit("cylinder", cyl_start, outline)
-            # Shading from the middle rows: below the top face, above most occluders (which
-            # stand on the same plane, in front, and hide the lower part first).
-            rows, top, tall = outline.rows, outline.rows[0, 0], outline.rows[-1, 0] - outline.rows[0, 0]
+            # Shading from the rows of the side alone: below the top face (of the box fit; on a
+            # cylinder it covers the cap), in the upper part of the rest, above most occluders
+            # (which stand on the same plane, in front, and hide the lower part first).
+            uv = _project(sil.vertices("box", box_fit.params), K)
+            top = max(float(uv[4:, 1].max()) + 1.0, outline.rows[0, 0])
+            bottom = min(float(uv[:4, 1].min()) - 1.0, outline.rows[-1, 0])
+            if bottom - top < 8:  # the side is hardly seen: the middle rows of the outline
+                top, bottom = outline.rows[0, 0], outline.rows[-1, 0]
+            rows = outline.rows
             shade = shading_contrast(
-                frame.colour, rows[(rows[:, 0] >= top + 0.25 * tall) & (rows[:, 0] <= top + 0.6 * tall)]
+                frame.colour, rows[(rows[:, 0] >= top) & (rows[:, 0] <= top + 0.5 * (bottom - top))]
             )
             info.update(
                 box_rms_px=box_fit.rms_px,
@@ -871,7 +882,11 @@ class MonocularCuboidEstimator:
             )
             ratio = cyl.rms_px / max(box_fit.rms_px, 1e-9)
             curved = math.isfinite(shade) and shade > self.shading_threshold
-            if ratio < self.cylinder_rms_ratio or (ratio < self.ambiguous_rms_ratio and curved):
+            if math.isfinite(shade):  # the side's shading is seen: it decides, the outline may veto
+                is_cylinder = curved and ratio < self.ambiguous_rms_ratio
+            else:  # too narrow for the shading: the outline alone
+                is_cylinder = ratio < self.cylinder_rms_ratio
+            if is_cylinder:
                 u, v, r, h = cyl.params
                 info["primitive"] = "cylinder"
                 centre_uv, dims_ab, h = (u, v), (2 * r, 2 * r), h

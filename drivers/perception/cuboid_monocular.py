@@ -94,31 +94,42 @@ def _project(p: np.ndarray, K: np.ndarray) -> np.ndarray:
 # ---- image outline ---------------------------------------------------------------------------
 
 
-def _first_peak(profile: np.ndarray, floor: float) -> int | None:
-    """Index of the first local maximum of ``profile`` that reaches 40 % of its largest value
-    (and ``floor``): the outermost strong edge seen from the start of the profile."""
-    if len(profile) < 3:
-        return None
-    thr = max(0.4 * float(profile.max()), floor)
-    above = np.flatnonzero(profile >= thr)
-    if len(above) == 0:
-        return None
-    i = int(above[0])
-    while i + 1 < len(profile) and profile[i + 1] > profile[i]:
-        i += 1
-    return i
+def _first_peaks(prof: np.ndarray, floor: float, start: np.ndarray | None = None):
+    """The outermost strong edge of every row of ``prof`` (k, L), from column ``start`` (k,) on
+    (0 when None): the first local maximum that reaches 40 % of the row's largest value (and
+    ``floor``), located to a fraction of a sample by a parabola through it and its neighbours
+    (hand-written, no library call for it; a step between two pixels gives two equal Sobel
+    responses, and the parabola puts the edge at their midpoint). Vectorised over the rows.
 
-
-def _subpixel(profile: np.ndarray, i: int) -> float:
-    """Parabolic interpolation of the peak at ``i`` (three samples; hand-written, no library
-    call for it). A step between two pixels gives two equal Sobel responses, and the parabola
-    puts the edge at their midpoint."""
-    if i <= 0 or i + 1 >= len(profile):
-        return float(i)
-    g0, g1, g2 = float(profile[i - 1]), float(profile[i]), float(profile[i + 1])
+    Returns:
+        (positions (k,), NaN where a row has no such edge; integer peak indices (k,)).
+    """
+    k, n = prof.shape
+    out = np.full(k, np.nan)
+    if n < 3 or k == 0:
+        return out, np.zeros(k, int)
+    p = prof if start is None else np.where(np.arange(n)[None, :] >= start[:, None], prof, 0.0)
+    if start is not None:  # too short a rest, like _first_peak's
+        short = n - start < 3
+    else:
+        short = np.zeros(k, bool)
+    thr = np.maximum(0.4 * p.max(axis=1), floor)
+    above = p >= thr[:, None]
+    ok = above.any(axis=1) & ~short
+    i = np.argmax(above, axis=1)
+    r = np.arange(k)
+    for _ in range(n):  # climb to the local maximum
+        up = (i + 1 < n) & (p[r, np.minimum(i + 1, n - 1)] > p[r, i])
+        if not up.any():
+            break
+        i = np.where(up, i + 1, i)
+    inner = (i > 0) & (i + 1 < n)  # the parabola uses the samples either side, masked or not
+    g0, g1, g2 = prof[r, np.maximum(i - 1, 0)], prof[r, i], prof[r, np.minimum(i + 1, n - 1)]
     den = g0 - 2.0 * g1 + g2
-    # A local maximum's vertex lies within half a sample; a flat top (den ~ 0) stays put.
-    return float(i) + (float(np.clip(0.5 * (g0 - g2) / den, -0.5, 0.5)) if den < 0 else 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(inner & (den < 0), np.clip(0.5 * (g0 - g2) / den, -0.5, 0.5), 0.0)
+    out[ok] = (i + off)[ok]
+    return out, i
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,44 +188,50 @@ def outline_points(
     lo_x, hi_x = max(1, int(round(x1)) - X1 - search_px), min(X2 - X1 - 1, int(round(x2)) - X1 + search_px)
     lo_y, hi_y = max(1, int(round(y1)) - Y1 - search_px), min(Y2 - Y1 - 1, int(round(y2)) - Y1 + search_px)
     mid_x, mid_y = int(0.5 * (x1 + x2)) - X1, int(0.5 * (y1 + y2)) - Y1
-    pts, inner, rows = [], [], {}
     r0, r1 = max(1, int(math.ceil(y1)) - Y1), min(Y2 - Y1 - 1, int(math.floor(y2)) - Y1)
     c0, c1 = max(1, int(math.ceil(x1)) - X1), min(X2 - X1 - 1, int(math.floor(x2)) - X1)
     row_step = max(1, math.ceil((r1 - r0) / max_lines))
     col_step = max(1, math.ceil((c1 - c0) / max_lines))
-    for r in range(r0, r1):
-        left_p, right_p = gx[r, lo_x : mid_x + 1], gx[r, mid_x:hi_x][::-1]
-        i, j = _first_peak(left_p, floor), _first_peak(right_p, floor)
-        if i is None or j is None:
-            continue
-        xl, xr = lo_x + _subpixel(left_p, i), hi_x - 1 - _subpixel(right_p, j)
-        rows[r] = (xl, xr)
-        if (r - r0) % row_step == 0:
-            pts += [(xl, r), (xr, r)]
-    for c in range(c0, c1, col_step):
-        top_p, bottom_p = gy[lo_y : mid_y + 1, c], gy[mid_y:hi_y, c][::-1]
-        for prof, to_y, is_top in (
-            (top_p, lambda t: lo_y + t, True),
-            (bottom_p, lambda t: hi_y - 1 - t, False),
-        ):
-            i = _first_peak(prof, floor)
-            if i is None:
-                continue
-            y = to_y(_subpixel(prof, i))
-            span = rows.get(int(round(y - 0.5))) or rows.get(int(round(y + 0.5)))
-            if span is None or not span[0] - 1.0 <= c <= span[1] + 1.0:
-                continue
-            pts.append((c, y))
-            if is_top:  # the next edge below: the near boundary of the top face
-                k0 = i + 2
-                k = _first_peak(prof[k0:], floor)
-                if k is not None:
-                    inner.append((c, to_y(_subpixel(prof, k0 + k))))
-    off = np.array([X1, Y1], float)
-    rows_a = np.array([(r + Y1, xl + X1, xr + X1) for r, (xl, xr) in sorted(rows.items())]).reshape(-1, 3)
-    return Outline(
-        np.asarray(pts, float).reshape(-1, 2) + off, np.asarray(inner, float).reshape(-1, 2) + off, rows_a
+    empty = np.zeros((0, 2))
+    if r1 <= r0 or c1 <= c0:
+        return Outline(empty, empty, np.zeros((0, 3)))
+    # Rows: from the left and from the right.
+    rr = np.arange(r0, r1)
+    xl = lo_x + _first_peaks(gx[r0:r1, lo_x : mid_x + 1], floor)[0]
+    xr = hi_x - 1 - _first_peaks(gx[r0:r1, mid_x:hi_x][:, ::-1], floor)[0]
+    seen = np.isfinite(xl) & np.isfinite(xr)
+    span_l = np.full(Y2 - Y1 + 1, np.nan)
+    span_r = np.full(Y2 - Y1 + 1, np.nan)
+    span_l[rr[seen]], span_r[rr[seen]] = xl[seen], xr[seen]
+    pick = seen & ((rr - r0) % row_step == 0)
+    row_pts = np.concatenate([np.stack([xl[pick], rr[pick]], 1), np.stack([xr[pick], rr[pick]], 1)])
+    # Columns: from the top (and the next edge below it) and from the bottom.
+    cc = np.arange(c0, c1, col_step)
+    top_p = gy[lo_y : mid_y + 1, cc].T
+    t_top, i_top = _first_peaks(top_p, floor)
+    y_top = lo_y + t_top
+    y_bot = hi_y - 1 - _first_peaks(gy[mid_y:hi_y, cc][::-1].T, floor)[0]
+
+    def within_rows(y):  # the column hit lies inside the left/right extent of its row
+        fin = np.isfinite(y)
+        yy = np.where(fin, y, 0.0)
+        a = np.clip(np.rint(yy - 0.5).astype(int), 0, len(span_l) - 1)
+        b = np.clip(np.rint(yy + 0.5).astype(int), 0, len(span_l) - 1)
+        use_a = np.isfinite(span_l[a])
+        left, right = np.where(use_a, span_l[a], span_l[b]), np.where(use_a, span_r[a], span_r[b])
+        with np.errstate(invalid="ignore"):
+            return fin & np.isfinite(left) & (left - 1.0 <= cc) & (cc <= right + 1.0)
+
+    keep_top, keep_bot = within_rows(y_top), within_rows(y_bot)
+    col_pts = np.concatenate(
+        [np.stack([cc[keep_top], y_top[keep_top]], 1), np.stack([cc[keep_bot], y_bot[keep_bot]], 1)]
     )
+    t_in = _first_peaks(top_p, floor, start=i_top + 2)[0]  # the next edge below the top one
+    has_in = keep_top & np.isfinite(t_in)
+    inner = np.stack([cc[has_in], lo_y + t_in[has_in]], 1)
+    off = np.array([X1, Y1], float)
+    rows_a = np.stack([rr[seen] + Y1, xl[seen] + X1, xr[seen] + X1], 1)
+    return Outline(np.concatenate([row_pts, col_pts]) + off, inner + off, rows_a)
 
 
 def shading_contrast(image: np.ndarray, rows: np.ndarray, inset_px: float = 1.5) -> float:
@@ -858,11 +875,6 @@ class MonocularCuboidEstimator:
                 u0, v0, r0, h0 = cyl_start
                 box_start = np.array([u0, v0, math.atan2(v0, u0), 2 * r0, 2 * r0, h0])
             box_fit = sil.fit("box", box_start, outline)
-            if box_fit.scale_px > self.restart_scale_px:  # a poor fit: try the neighbouring yaws too
-                for dyaw in (-self.yaw_step_rad, self.yaw_step_rad):
-                    other = sil.fit("box", box_start + np.array([0, 0, dyaw, 0, 0, 0]), outline)
-                    box_fit = other if other.scale_px < box_fit.scale_px else box_fit
-            cyl = sil.fit("cylinder", cyl_start, outline)
             # Shading from the rows of the side alone: below the top face (of the box fit; on a
             # cylinder it covers the cap), in the upper part of the rest, above most occluders
             # (which stand on the same plane, in front, and hide the lower part first).
@@ -875,13 +887,19 @@ class MonocularCuboidEstimator:
             shade = shading_contrast(
                 frame.colour, rows[(rows[:, 0] >= top) & (rows[:, 0] <= top + 0.5 * (bottom - top))]
             )
+            curved = math.isfinite(shade) and shade > self.shading_threshold
+            if not curved and box_fit.scale_px > self.restart_scale_px:  # poor: try the next yaws
+                for dyaw in (-self.yaw_step_rad, self.yaw_step_rad):
+                    other = sil.fit("box", box_start + np.array([0, 0, dyaw, 0, 0, 0]), outline)
+                    box_fit = other if other.scale_px < box_fit.scale_px else box_fit
+            # Flat shading decides for the box whatever the outline says: no cylinder fit then.
+            cyl = sil.fit("cylinder", cyl_start, outline) if curved or not math.isfinite(shade) else None
             info.update(
                 box_rms_px=box_fit.rms_px,
-                cylinder_rms_px=cyl.rms_px,
+                cylinder_rms_px=cyl.rms_px if cyl else math.nan,
                 shading_contrast=shade,
             )
-            ratio = cyl.rms_px / max(box_fit.rms_px, 1e-9)
-            curved = math.isfinite(shade) and shade > self.shading_threshold
+            ratio = cyl.rms_px / max(box_fit.rms_px, 1e-9) if cyl else math.inf
             if math.isfinite(shade):  # the side's shading is seen: it decides, the outline may veto
                 is_cylinder = curved and ratio < self.ambiguous_rms_ratio
             else:  # too narrow for the shading: the outline alone

@@ -89,3 +89,15 @@ def test_monocular_estimates_of_repeated_frames_differ_with_colour_noise():
     assert all(e is not None for e in ests)
     dims = {(e.length_m, e.width_m, e.height_m, e.centre.x_m) for e in ests}
     assert len(dims) > 1
+
+
+def test_depth_refuses_a_tall_box_seen_face_on_from_afar_rather_than_fitting_it_too_shallow():
+    # 1.3 m away the 7 x 5 x 20 cm box's top face is seen at 6.6 deg and returns almost no depth:
+    # only the front face is measured, so its depth along the view is unobserved (it came out 15 mm).
+    err = measure(Case("box", (0.07, 0.05, 0.20), 1.3, 0.0, 0.0), {"depth": 3})["depth"]
+    assert np.isnan(err[:, 1]).all()
+
+
+def test_depth_still_fits_a_squat_box_face_on_at_the_same_distance():
+    err = measure(Case("box", (0.08, 0.07, 0.125), 1.3, 0.0, 0.0), {"depth": 3})["depth"]
+    assert not np.isnan(err[:, 1]).any() and abs(np.mean(err[:, 1])) < 0.008

@@ -18,7 +18,9 @@ cylinder must beat the box by ``cylinder_preference``).
 
 Height is the top of the points (:meth:`DepthCuboidEstimator._height`). Assumed: the object
 stands upright on the plane, is convex, and is a box or a vertical cylinder; what is hidden
-(behind, or by a nearer object) is its mirror image of what is seen. Measured bias in the
+(behind, or by a nearer object) is its mirror image of what is seen. A side face counts as
+seen only from its outer side (convexity), and a box whose far side neither a side face nor
+the top face shows is not fitted rather than fitted too shallow. Measured bias in the
 simulation: ``python -m benchmarks.accuracy``.
 """
 
@@ -256,7 +258,9 @@ class DepthCuboidEstimator:
     def fit(
         self, frame: RGBDFrame, detection: Detection, plane: SupportPlane | None = None
     ) -> CuboidFit | None:
-        """Fit a cuboid; None when too few object points remain above the plane or the fit is degenerate.
+        """Fit a cuboid; None when too few object points remain above the plane, the fit is degenerate,
+        or a box's depth along the view is not observed (one side face seen, and almost no top-face
+        points behind it: a tall box seen face-on from afar, its top at a grazing angle).
 
         ``plane`` overrides the estimator's own (e.g. the plane the tabletop detector just
         fitted on the same frame, :attr:`TabletopDetector.last_plane`).
@@ -303,6 +307,7 @@ class DepthCuboidEstimator:
         n_side = int(sum(faces[k][e] for k in (0, 1) for e in (0, 1)))
         (a0, a1), (b0, b1) = lo_hi
         info = {"n_points": int(len(h)), "n_side_faces": n_side, "primitive": "box"}
+        info["hidden_sides_seen_on_top"] = self._hidden_sides_on_top(uv[top], angle, lo_hi, faces)
         cyl = self._cylinder(uv[side]) if side.sum() >= self.min_points // 2 else None
         if cyl is not None:
             info.update(box_residual_m=box_res, cylinder_residual_m=cyl[3])
@@ -311,6 +316,11 @@ class DepthCuboidEstimator:
                 info["primitive"] = "cylinder"
         if info["primitive"] == "box":
             if min(a1 - a0, b1 - b0, height) < self.min_edge_m:
+                return None
+            # A side placed from a handful of top points is a guess: measured, the fits with
+            # fewer than 16 (of 80 minimum) came out 3.5 cm too shallow, those with 22 or more
+            # within 5 mm (python -m benchmarks.accuracy, 7x5x20 cm box face-on at 1.3 m).
+            if info["hidden_sides_seen_on_top"] < self.min_points // 5:
                 return None
             ca, sa = math.cos(angle), math.sin(angle)
             ac, bc = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
@@ -421,6 +431,22 @@ class DepthCuboidEstimator:
         across = np.array([-view[1], view[0]])
         return (float(cx), float(cy)), (2 * halves[0], 2 * halves[1]), math.atan2(across[1], across[0]), res
 
+    def _hidden_sides_on_top(self, top_uv: np.ndarray, angle: float, lo_hi, faces) -> int:
+        """Fewest top-face points behind a seen side face, over the axes with one seen face.
+
+        The far end of such an axis is placed from the top face alone; when the top face is seen
+        at a grazing angle (far views of a tall object) the sensor returns almost nothing behind
+        the front face, and the box's depth along the view is not observed at all."""
+        ca, sa = math.cos(angle), math.sin(angle)
+        coords = (top_uv[:, 0] * ca + top_uv[:, 1] * sa, -top_uv[:, 0] * sa + top_uv[:, 1] * ca)
+        fewest = len(top_uv)
+        for k in (0, 1):
+            if faces[k][0] != faces[k][1]:
+                front = lo_hi[k][0] if faces[k][0] else lo_hi[k][1]
+                behind = coords[k] - front if faces[k][0] else front - coords[k]
+                fewest = min(fewest, int(np.sum(behind > 0.012)))
+        return fewest
+
     def _rectangle(self, uv, top, side, angle, half_px):
         """Footprint rectangle from an initial yaw: (yaw, side ends, faces seen), radians/metres."""
         for _ in range(2):
@@ -451,6 +477,12 @@ class DepthCuboidEstimator:
         faces = [[False, False], [False, False]]
         for k, coord in enumerate((a, b)):
             for end in (0, 1):
+                # A face of a convex box is seen only from its outer side: the camera (the origin
+                # of these plane coordinates) must lie beyond it. Without this, a face-on view
+                # whose top face is a few pixels tall let the front face place both ends of the
+                # axis along the view (a 5 cm deep box came out 6 mm deep at 1.3 m).
+                if not (ext[k][0] > 0.0 if end == 0 else ext[k][1] < 0.0):
+                    continue
                 near = side & (np.abs(coord - ext[k][end]) < tol)
                 # Side points belong to this side only if they are within the other axis' span.
                 other = b if k == 0 else a

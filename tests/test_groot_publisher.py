@@ -195,3 +195,55 @@ def test_btview_a_groot2_terminal_monitor_reads_the_tree_and_its_statuses(tmp_pa
         publisher.close()
     assert re.search(r"sweep_viewpoints \[SweepViewpoints\]\s+▶ RUNNING", out), out
     assert re.search(r"detect_target \[DetectTarget\]\s+· IDLE", out), out
+
+
+BLACKBOARD_TREE = """<root BTCPP_format="4" main_tree_to_execute="MainTree">
+  <BehaviorTree ID="MainTree">
+    <Sequence>
+      <Script code="count:=3; word:='hello'; ratio:=2.5; flag:=true" />
+      <SubTree ID="Inner" name="inner" x="{count}"/>
+    </Sequence>
+  </BehaviorTree>
+  <BehaviorTree ID="Inner">
+    <Script code="y:=x+1; label:='in'" />
+  </BehaviorTree>
+</root>
+"""
+
+
+def test_blackboard_replies_hold_what_bt_cpp_s_publisher_holds_for_the_same_tree(tmp_path):
+    # The same ticked tree in BT.CPP (behaviortreepy) and in Spotter's engine: each named
+    # blackboard's own entries, decoded, compared as values: BT.CPP packs some doubles as float32,
+    # and behaviortreepy's BT.CPP stores the script literal `true` as the integer 1 where Spotter's
+    # engine (like BT.CPP's current master, src/script_parser.cpp) stores the double 1.0.
+    bt = pytest.importorskip("behaviortreepy")
+    import msgpack
+
+    from orchestrator.btcpp.build import build_tree
+
+    path = tmp_path / "bb.xml"
+    path.write_text(BLACKBOARD_TREE)
+    built = build_tree(path)
+    built.root.tick_once()
+    tree = bt.BehaviorTreeFactory().create_tree_from_text(BLACKBOARD_TREE)
+    tree.tick_once()
+    ours_port = _free_pair()
+    ours = Groot2Publisher(built.root, "MainTree", port=ours_port)
+    theirs_port = _free_pair()
+    theirs = bt.Groot2Publisher(tree, theirs_port)
+    a, b = _Client(ours_port), _Client(theirs_port)
+    try:
+        decoded = {}
+        for name, client in (("ours", a), ("theirs", b)):
+            reply = None
+            for _ in range(20):
+                reply = reply or client.ask("B", b"MainTree;inner;nosuch")
+            decoded[name] = msgpack.unpackb(reply[1])
+    finally:
+        a.close()
+        b.close()
+        ours.close()
+        del theirs
+    assert decoded["ours"] == decoded["theirs"]
+    assert decoded["ours"]["MainTree"] == {"count": 3, "flag": 1, "ratio": 2.5, "word": "hello"}
+    assert decoded["ours"]["inner"]["y"] == 4 and "nosuch" not in decoded["ours"]

@@ -427,6 +427,7 @@ class _Builder:
         node._btcpp = n.BtState(scope=scope, enums=self.enums, tag="SubTree", line=x.line, pre=pre, post=post)
         # What BT.CPP's WriteTreeToXML says of a SubTree (Groot2 logs and the live tree show it).
         node.subtree_id, node.subtree_fullpath = sid, path.strip("/")
+        node.subtree_scope = child_scope  # its own blackboard (Groot2's blackboard view reads it)
         node.subtree_attrs = {k: v for k, v in x.attrs.items() if k != "name"}
         return node
 

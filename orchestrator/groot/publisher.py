@@ -8,8 +8,8 @@ with a 22-byte part: that header echoed (protocol 2) and this run's 16-byte tree
 - ``T`` (full tree): the tree XML with ``_uid`` metadata (:mod:`.tree_xml`);
 - ``S`` (status): 3 bytes per node in UID order: uint16 UID, uint8 status, where a node that
   went back to IDLE is sent as 10 + the status it left (BT.CPP's IDLE_FROM_* codes);
-- ``B`` (blackboard; 2 parts): a MessagePack map, empty here (py_trees' blackboard is not
-  BT.CPP's, and Groot2 shows nothing rather than something wrong);
+- ``B`` (blackboard; 2 parts, the second the ``;``-separated blackboard names): the
+  MessagePack of {name: {key: value}}, see :mod:`.blackboard_dump`;
 - ``r`` (recording; 2 parts, 'start' or 'stop'): on start, the current time in microseconds
   since the epoch as decimal text; ``t`` (transitions): the 9-byte records since the last
   ``t`` (6-byte microseconds since the recording started, uint16 UID, uint8 status);
@@ -34,6 +34,7 @@ import py_trees
 import zmq
 
 from orchestrator.errors import UserError
+from orchestrator.groot import blackboard_dump
 from orchestrator.groot.tree_xml import BT_STATUS, node_uids, preorder, tree_xml
 
 PROTOCOL_ID = 2
@@ -63,6 +64,7 @@ class Groot2Publisher:
         self._uids = node_uids(root)
         self._order = [self._uids[str(n.id)] for n in preorder(root)]
         self._xml = tree_xml(root, tree_id).encode()
+        self._blackboards = blackboard_dump.blackboards(root, tree_id)
         self._status = {uid: 0 for uid in self._order}
         self._last = {uid: 0 for uid in self._order}
         self._tree_uuid = uuid.uuid4().bytes  # a version-4 UUID, as BT.CPP makes one per publisher
@@ -145,7 +147,8 @@ class Groot2Publisher:
         if k in ("B", "r", "I", "R", "U") and len(parts) != 2:
             return [b"error", b"must be 2 parts message"]
         if k == "B":
-            return reply + [b"\x80"]  # MessagePack: an empty map
+            names = [n for n in parts[1].decode(errors="replace").split(";") if n]
+            return reply + [blackboard_dump.dump(self._blackboards, names)]
         if k == "r":
             command = parts[1].decode(errors="replace")
             with self._lock:

@@ -22,6 +22,7 @@ import dataclasses
 import math
 import sys
 import time
+import warnings
 
 import numpy as np
 
@@ -187,7 +188,9 @@ def fmt_row(name: str, method: str, err: np.ndarray) -> str:
     e = err[ok]
     if len(e) == 0:
         return f"{name:<44}{method:<10}{'no fit':>6}"
-    bias, sd = np.nanmean(e, axis=0), np.nanstd(e, axis=0)
+    with warnings.catch_warnings():  # a cylinder's yaw column is all NaN: shown as '-'
+        warnings.simplefilter("ignore", RuntimeWarning)
+        bias, sd = np.nanmean(e, axis=0), np.nanstd(e, axis=0)
     cells = []
     for k in range(7):
         scale = 180 / math.pi if k == 6 else 1000.0

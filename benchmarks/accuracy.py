@@ -221,7 +221,9 @@ def main(argv: list[str] | None = None) -> int:
         for method, err in res.items():
             print(fmt_row(case.name(), method, err), flush=True)
             if not case.clutter and abs(case.distance_m - 1.0) < 1e-9:
-                b, w = np.nanmean(err, axis=0), worst[method]
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    b, w = np.nanmean(err, axis=0), worst[method]
                 w["centre"] = max(w["centre"], float(np.hypot(b[3], b[4])), abs(float(b[5])))
                 w["width"] = max(w["width"], abs(float(b[1])))
     print()

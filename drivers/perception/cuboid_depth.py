@@ -307,7 +307,8 @@ class DepthCuboidEstimator:
         n_side = int(sum(faces[k][e] for k in (0, 1) for e in (0, 1)))
         (a0, a1), (b0, b1) = lo_hi
         info = {"n_points": int(len(h)), "n_side_faces": n_side, "primitive": "box"}
-        info["hidden_sides_seen_on_top"] = self._hidden_sides_on_top(uv[top], angle, lo_hi, faces)
+        if top.sum() >= self.min_points // 2:  # the sides were placed from the top face (see _sides)
+            info["hidden_sides_seen_on_top"] = self._hidden_sides_on_top(uv[top], angle, lo_hi, faces)
         cyl = self._cylinder(uv[side]) if side.sum() >= self.min_points // 2 else None
         if cyl is not None:
             info.update(box_residual_m=box_res, cylinder_residual_m=cyl[3])
@@ -320,7 +321,7 @@ class DepthCuboidEstimator:
             # A side placed from a handful of top points is a guess: measured, the fits with
             # fewer than 16 (of 80 minimum) came out 3.5 cm too shallow, those with 22 or more
             # within 5 mm (python -m benchmarks.accuracy, 7x5x20 cm box face-on at 1.3 m).
-            if info["hidden_sides_seen_on_top"] < self.min_points // 5:
+            if info.get("hidden_sides_seen_on_top", self.min_points) < self.min_points // 5:
                 return None
             ca, sa = math.cos(angle), math.sin(angle)
             ac, bc = 0.5 * (a0 + a1), 0.5 * (b0 + b1)

@@ -101,15 +101,14 @@ SIM_PORT_ATTEMPTS = 3  # a free port can be taken between choosing it and the ro
 def sim_site(site: Site, run_id: str, record_dir: Path) -> tuple[Site, Path]:
     """The site on a free loopback port and a key prefix of this run's own, written to the record.
 
-    Two simulations on one machine then never share a router or a key space. Called again on
-    the run's own site (a port taken meanwhile), it keeps the prefix and chooses a new port.
+    Two simulations on one machine then never share a router or a key space. Called again
+    (a port taken meanwhile), it gives the same prefix and a new port.
     """
     from orchestrator.sim_launch import free_port, write_run_site
 
     z = site.zenoh
     scheme = "tls" if z.tls is not None else "tcp"
-    prefix = z.prefix if z.prefix.endswith(f"-{run_id}") else f"{z.prefix}-{run_id}"
-    own = z.with_endpoint(router=f"{scheme}/127.0.0.1:{free_port()}", prefix=prefix)
+    own = z.with_endpoint(router=f"{scheme}/127.0.0.1:{free_port()}", prefix=f"{z.prefix}-{run_id}")
     run_site = site.model_copy(update={"zenoh": own})
     return run_site, write_run_site(run_site, record_dir / "sim-site.yaml")
 
@@ -132,11 +131,11 @@ def run_on_zenoh(
     """
     from drivers.zenoh.client import ClaimRefused, RobotUnavailable
     from drivers.zenoh.fleet import RouterUnavailable, ZenohFleet
-    from orchestrator.sim_launch import SimProcesses
 
     run_id = uuid.uuid4().hex[:12]
     record_dir: Path = run_kwargs["record_dir"]
     record_dir.mkdir(parents=True, exist_ok=True)
+    given_site = site
     if sim is not None:
         site, site_path = sim_site(site, run_id, record_dir)
     z = site.zenoh
@@ -144,26 +143,11 @@ def run_on_zenoh(
     with ExitStack() as stack:
         try:
             if sim is not None:
-                for attempt in range(1, SIM_PORT_ATTEMPTS + 1):
-                    processes = SimProcesses(
-                        site=site_path,
-                        scene=sim.scene,
-                        robots=list(site.robots),
-                        seed=sim.seed,
-                        log_dir=record_dir,
-                        time_scale=sim.time_scale,
-                        router=True,
-                    )
-                    try:
-                        stack.enter_context(processes)
-                        break
-                    except UserError:
-                        if attempt == SIM_PORT_ATTEMPTS or not processes.router_port_taken():
-                            raise
-                    # Another process took the free port before our router bound it: choose again.
-                    site, site_path = sim_site(site, run_id, record_dir)
-                    z = site.zenoh
-                    extra.update(zenoh_report_extra(site, sim, run_id))
+                processes, site, site_path = _start_sim(
+                    stack, given_site, site, site_path, sim, run_id, record_dir
+                )
+                z = site.zenoh
+                extra.update(zenoh_report_extra(site, sim, run_id))
                 processes.wait_ready(connect_timeout_s)
             fleet = stack.enter_context(
                 ZenohFleet(
@@ -203,6 +187,44 @@ def run_on_zenoh(
     if sim is not None:
         add_ground_truth(result, sim.scene)
     return result
+
+
+def _start_sim(
+    stack: ExitStack,
+    given_site: Site,
+    site: Site,
+    site_path: Path,
+    sim: SimOptions,
+    run_id: str,
+    record_dir: Path,
+) -> tuple[Any, Site, Path]:
+    """Start the sim's router, world and agents on ``site`` (entered on ``stack``); when another
+    process took the free port before the router bound it, choose another (``SIM_PORT_ATTEMPTS``).
+
+    Returns:
+        (the processes, the run site they use, its file).
+    """
+    from orchestrator.sim_launch import SimProcesses
+
+    attempt = 1
+    while True:
+        processes = SimProcesses(
+            site=site_path,
+            scene=sim.scene,
+            robots=list(site.robots),
+            seed=sim.seed,
+            log_dir=record_dir,
+            time_scale=sim.time_scale,
+            router=True,
+        )
+        try:
+            stack.enter_context(processes)
+            return processes, site, site_path
+        except UserError:
+            if attempt == SIM_PORT_ATTEMPTS or not processes.router_port_taken():
+                raise
+        attempt += 1
+        site, site_path = sim_site(given_site, run_id, record_dir)
 
 
 def _joined(*problems: str) -> str:

@@ -160,6 +160,30 @@ def measure(case: Case, methods: dict[str, int], seed: int = 0) -> dict[str, np.
     return out
 
 
+def case_frames(case: Case, n: int, seed: int = 0):
+    """``n`` frames of ``case`` with the target's detection in each, for one estimator's tests.
+
+    Returns:
+        ([(frame, detection)], the support plane in the camera frame, the 4x4 camera-in-world
+        pose, the target's true centre in the world, metres).
+    """
+    scene = scene_of(case, seed)
+    states, T = scene.initial_states(), camera_pose(case)
+    clock = {"t": 0.0}
+
+    def snapshot():
+        clock["t"] += 1.0 / 30.0
+        return states, T, clock["t"]
+
+    with SimCamera(scene, snapshot) as cam:
+        det = SimLabelDetector(cam)
+        out = []
+        for _ in range(n):
+            frame = cam.read()
+            out.append((frame, det.detect(frame, "target")[0]))
+    return out, support_plane(T, TABLE_HEIGHT_M), T, scene.object_centre_m("target")
+
+
 def cases(quick: bool) -> list[Case]:
     """Boxes and cylinders of several sizes, at several distances, yaws and views, some occluded."""
     out = []

@@ -6,11 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks.accuracy import TABLE_HEIGHT_M, Case, camera_pose, scene_of
+from benchmarks.accuracy import Case, case_frames
 from drivers.perception.cuboid_estimator import make_estimator
 from drivers.perception.cuboid_monocular import MonocularCuboidEstimator, signed_distance_convex
 from sim_stubs.sim.analytic_scene import VGA, Box, frame, gt_detection, mean_corner_error_px, scene_at_range
-from sim_stubs.sim.camera import SimCamera, SimLabelDetector, support_plane
 
 
 @pytest.mark.parametrize("yaw_deg,y_m", [(0.0, 0.0), (20.0, 0.1), (35.0, -0.1), (60.0, 0.05), (80.0, 0.0)])
@@ -47,31 +46,13 @@ BOTTLE = Case("cylinder", (0.06, 0.06, 0.205), 1.0, 0.0, 0.0)
 FACE_ON_BOX = Case("box", (0.08, 0.07, 0.125), 1.0, 0.0, 0.0)
 
 
-def _sim_frames(case, n, seed=0):
-    scene = scene_of(case, seed)
-    states, T = scene.initial_states(), camera_pose(case)
-    clock = {"t": 0.0}
-
-    def snapshot():
-        clock["t"] += 1 / 30
-        return states, T, clock["t"]
-
-    with SimCamera(scene, snapshot) as cam:
-        det = SimLabelDetector(cam)
-        out = []
-        for _ in range(n):
-            f = cam.read()
-            out.append((f, det.detect(f, "target")[0]))
-    return out, support_plane(T, TABLE_HEIGHT_M), T, scene.object_centre_m("target")
-
-
 def _centre_error_m(fit, T, truth):
     c = fit.estimate.centre
     return T[:3, :3] @ np.array([c.x_m, c.y_m, c.z_m]) + T[:3, 3] - truth
 
 
 def test_monocular_fits_the_bottle_from_its_silhouette_within_2mm():
-    frames, plane, T, truth = _sim_frames(BOTTLE, 1)
+    frames, plane, T, truth = case_frames(BOTTLE, 1)
     fit = MonocularCuboidEstimator(plane).fit(*frames[0])
     assert fit.info["primitive"] == "cylinder"
     assert fit.estimate.width_m == pytest.approx(0.06, abs=0.002)
@@ -81,7 +62,7 @@ def test_monocular_fits_the_bottle_from_its_silhouette_within_2mm():
 
 
 def test_monocular_fits_a_face_on_box_within_3mm():
-    frames, plane, T, truth = _sim_frames(FACE_ON_BOX, 1)
+    frames, plane, T, truth = case_frames(FACE_ON_BOX, 1)
     fit = MonocularCuboidEstimator(plane).fit(*frames[0])
     assert fit.info["primitive"] == "box"
     assert not fit.info["ill_posed"]
@@ -101,20 +82,20 @@ def test_monocular_fits_a_face_on_box_within_3mm():
     ids=lambda c: c.name(),
 )
 def test_the_image_decides_between_box_and_cylinder_not_the_label(case):
-    (frame_det,), plane, _, _ = _sim_frames(case, 1)
+    (frame_det,), plane, _, _ = case_frames(case, 1)
     assert frame_det[1].label == "target"  # the same label for every shape
     assert MonocularCuboidEstimator(plane).fit(*frame_det).info["primitive"] == case.shape
 
 
 def test_repeated_frames_of_a_still_bottle_give_differing_monocular_estimates():
-    frames, plane, _, _ = _sim_frames(BOTTLE, 3)
+    frames, plane, _, _ = case_frames(BOTTLE, 3)
     mono = MonocularCuboidEstimator(plane)
     ests = [mono.estimate(f, d) for f, d in frames]
     assert len({(e.width_m, e.centre.x_m, e.centre.z_m) for e in ests}) == 3
 
 
 def test_monocular_edges_come_from_the_image_not_the_detector_box():
-    (frame_det,), plane, _, _ = _sim_frames(BOTTLE, 1)
+    (frame_det,), plane, _, _ = case_frames(BOTTLE, 1)
     f, d = frame_det
     mono = MonocularCuboidEstimator(plane)
     a = mono.estimate(f, d)
@@ -130,7 +111,7 @@ def test_monocular_edges_come_from_the_image_not_the_detector_box():
 
 
 def test_monocular_reports_the_spread_of_its_centre_and_width():
-    (frame_det,), plane, _, _ = _sim_frames(BOTTLE, 1)
+    (frame_det,), plane, _, _ = case_frames(BOTTLE, 1)
     e = MonocularCuboidEstimator(plane).estimate(*frame_det)
     assert 0.0 < e.centre_sd_m < 0.003
     assert 0.0 < e.width_sd_m < 0.003
@@ -138,7 +119,7 @@ def test_monocular_reports_the_spread_of_its_centre_and_width():
 
 def test_a_face_on_box_with_its_top_out_of_sight_is_flagged_ill_posed():
     # 42 cm tall on the 25 cm table: the top is above the 60 cm camera, so no edge fixes the depth.
-    (frame_det,), plane, _, _ = _sim_frames(Case("box", (0.08, 0.07, 0.42), 1.0, 0.0, 0.0), 1)
+    (frame_det,), plane, _, _ = case_frames(Case("box", (0.08, 0.07, 0.42), 1.0, 0.0, 0.0), 1)
     fit = MonocularCuboidEstimator(plane).fit(*frame_det)
     assert fit.info["ill_posed"]
     assert fit.estimate.centre_sd_m > 0.005

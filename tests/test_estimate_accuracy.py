@@ -8,10 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks.accuracy import TABLE_HEIGHT_M, Case, camera_pose, measure, scene_of
+from benchmarks.accuracy import Case, case_frames, measure
 from drivers.perception.cuboid_depth import DepthCuboidEstimator
 from drivers.perception.cuboid_monocular import MonocularCuboidEstimator
-from sim_stubs.sim.camera import SimCamera, SimLabelDetector, support_plane
 
 TARGET_M = 0.003
 FRAMES = 10
@@ -49,24 +48,6 @@ def test_monocular_estimate_at_1m_is_unbiased_in_centre_and_width(case):
     assert abs(bias[5]) <= TARGET_M
 
 
-def _frames(case, n):
-    scene = scene_of(case, seed=3)
-    states, T = scene.initial_states(), camera_pose(case)
-    clock = {"t": 0.0}
-
-    def snapshot():
-        clock["t"] += 1 / 30
-        return states, T, clock["t"]
-
-    with SimCamera(scene, snapshot) as cam:
-        det = SimLabelDetector(cam)
-        out = []
-        for _ in range(n):
-            f = cam.read()
-            out.append((f, det.detect(f, "target")[0]))
-    return out, support_plane(T, TABLE_HEIGHT_M)
-
-
 @pytest.mark.parametrize(
     "case, primitive",
     [
@@ -77,13 +58,13 @@ def _frames(case, n):
     ],
 )
 def test_the_data_decide_between_box_and_cylinder(case, primitive):
-    frames, plane = _frames(case, 5)
+    frames, plane, _, _ = case_frames(case, 5, seed=3)
     est = DepthCuboidEstimator(plane=plane)
     assert [est.fit(f, d).info["primitive"] for f, d in frames] == [primitive] * 5
 
 
 def test_monocular_estimates_of_repeated_frames_differ_with_colour_noise():
-    frames, plane = _frames(Case("box", (0.08, 0.07, 0.125), 1.0, 0.3, 0.0), 6)
+    frames, plane, _, _ = case_frames(Case("box", (0.08, 0.07, 0.125), 1.0, 0.3, 0.0), 6, seed=3)
     mono = MonocularCuboidEstimator(plane)
     ests = [mono.estimate(f, d) for f, d in frames]
     assert all(e is not None for e in ests)

@@ -139,13 +139,29 @@ def elliptical_kappa(x: np.ndarray) -> float:
     1 % catches streams heavier than calibrated at a cost of about 1.5 samples per i.i.d. view
     (5 %: about 3).
     """
-    n, k = x.shape
+    return _tested_kappa(_mahalanobis_fourth_powers(x), *x.shape)
+
+
+def _mahalanobis_fourth_powers(x: np.ndarray) -> np.ndarray | None:
+    """Squared squared-Mahalanobis distances of the samples (Mardia's b2 is their mean); None
+    when the covariance is singular."""
     d = x - x.mean(axis=0)
     s = np.cov(x, rowvar=False, bias=True)
     if np.linalg.slogdet(s)[0] <= 0:
+        return None
+    return np.einsum("ij,ij->i", d @ np.linalg.inv(s), d) ** 2
+
+
+def _gaussian_b2(n: int, k: int) -> float:
+    """Exact mean of Mardia's b2 for n Gaussian samples of k coordinates."""
+    return k * (k + 2.0) * (n - 1.0) / (n + 1.0)
+
+
+def _tested_kappa(d4: np.ndarray | None, n: int, k: int) -> float:
+    """:func:`elliptical_kappa` from the samples' fourth powers."""
+    if d4 is None:
         return 0.0
-    d4 = np.einsum("ij,ij->i", d @ np.linalg.inv(s), d) ** 2
-    gauss = k * (k + 2.0) * (n - 1.0) / (n + 1.0)
+    gauss = _gaussian_b2(n, k)
     b2 = float(np.mean(d4))
     # The exact finite-n variance of b2 under normality (Mardia 1974), not its limit 8k(k+2)/n:
     # at n = 22 the limit's s.d. is 1.5x too large, so the test barely rejected t5 samples at the
@@ -237,7 +253,8 @@ def look_statistic(
     sign, log_det = np.linalg.slogdet(np.atleast_2d(cov))
     if sign <= 0:
         raise DegenerateSamples("sample covariance is singular: the samples do not vary in some direction")
-    kappa = max(elliptical_kappa(kept), float(kappa_floor)) if tails else 0.0
+    d4 = _mahalanobis_fourth_powers(kept)  # one pass for the tail test and the point estimate
+    kappa = max(_tested_kappa(d4, m, k), float(kappa_floor)) if tails else 0.0
     # Second-order (delta-method) bias of log det S: -(1/2) E tr((Sigma^-1 S - I)^2), whose
     # elliptical value is the Gaussian one times 1 + kappa; its variance grows by 1 + kappa (k + 2) / 2.
     n_bias = float(min(max(n_eff / (1.0 + kappa), k + 1.0), m))
@@ -256,7 +273,7 @@ def look_statistic(
         reason,
         cov,
         max(n_bias, n_eff),
-        kappa_point(kept),
+        _point_kappa(d4, m, k),
     )
 
 
@@ -264,13 +281,12 @@ def kappa_point(x: np.ndarray) -> float:
     """Point estimate of the elliptical kurtosis parameter: Mardia's b2 over its exact Gaussian
     mean k (k + 2) (n - 1) / (n + 1), minus 1, clipped at 0 (no test, no margin: for a long
     calibration stream, where it is precise)."""
-    n, k = x.shape
-    d = x - x.mean(axis=0)
-    s = np.cov(x, rowvar=False, bias=True)
-    if np.linalg.slogdet(s)[0] <= 0:
-        return 0.0
-    b2 = float(np.mean(np.einsum("ij,ij->i", d @ np.linalg.inv(s), d) ** 2))
-    return max(b2 / (k * (k + 2.0) * (n - 1.0) / (n + 1.0)) - 1.0, 0.0)
+    return _point_kappa(_mahalanobis_fourth_powers(x), *x.shape)
+
+
+def _point_kappa(d4: np.ndarray | None, n: int, k: int) -> float:
+    """:func:`kappa_point` from the samples' fourth powers."""
+    return 0.0 if d4 is None else max(float(np.mean(d4)) / _gaussian_b2(n, k) - 1.0, 0.0)
 
 
 def calibrated_kappa(samples: np.ndarray, covariance: str = "sample") -> float:

@@ -658,7 +658,7 @@ class MonocularCuboidEstimator:
                 l2[..., None] * second,
                 np.broadcast_to(hn, P0.shape),
             )
-            uv = self._project(corners, K)
+            uv = _project(corners, K)
             resid = (uv[..., 0].min(-1) - x1) if variant == 0 else (uv[..., 0].max(-1) - x2)
             ok = np.isfinite(l1) & np.isfinite(l2) & np.isfinite(resid)
             resid = np.where(ok, resid, np.nan)
@@ -700,7 +700,7 @@ class MonocularCuboidEstimator:
         yaw = np.concatenate([o[1] for o in out])
         dims = np.concatenate([o[2] for o in out])
         hh = np.concatenate([o[3] for o in out])
-        uv = self._project(corners, K)
+        uv = _project(corners, K)
         gap = np.max(
             np.abs(
                 np.stack(
@@ -739,10 +739,6 @@ class MonocularCuboidEstimator:
             bottom = [B, B + dR, B + dR + dL, B + dL]
             return np.stack(bottom + [c + hv for c in bottom], axis=-2)
 
-    @staticmethod
-    def _project(p, K):
-        return _project(p, K)
-
     # ---- scoring ----------------------------------------------------------------------------
     def _image_cues(self, image: np.ndarray, box):
         x1, y1, x2, y2 = box
@@ -767,7 +763,7 @@ class MonocularCuboidEstimator:
 
     def _scores(self, corners, yaws, dims, K, cues):
         dist, (X1, Y1), segs, seg_len = cues
-        uv = self._project(corners, K)
+        uv = _project(corners, K)
         # Visible faces: outward normal facing the camera.
         centre = corners.mean(axis=1, keepdims=True)
         fc = corners[:, _FACES].mean(axis=2)  # (P, 6, 3)
@@ -951,7 +947,7 @@ class MonocularCuboidEstimator:
         score, _, _ = self._scores(corners, yaw, dims, K, cues)
         i = int(np.argmin(score))
         # Recover the contact pixel of the winner (bottom-most projected corner).
-        uv = self._project(corners[i], K)
+        uv = _project(corners[i], K)
         contact = float(uv[np.argmax(uv[:, 1]), 0])
         return corners[i], yaw[i], dims[i], h[i], contact, score[i], len(corners)
 

@@ -30,8 +30,12 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q --disable-pip-version-check -e '.[dev]'
 	@touch $(STAMP)
 
+# Two workers (pytest-xdist): most of the suite's time is real processes starting and waiting on
+# each other, which overlaps. A file stays on one worker (--dist loadfile), so a module's fixture
+# (a whole simulated run, a wheel build) is made once. Every test has a free port and a key prefix
+# of its own, so two at once do not meet.
 test: $(STAMP)
-	$(PY) -m pytest -q --durations=15
+	$(PY) -m pytest -q -n 2 --dist loadfile --durations=15
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

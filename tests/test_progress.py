@@ -14,7 +14,7 @@ from orchestrator.runs.runner import run_tree
 from orchestrator.sites.site import load_site
 from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
 from tests.stub_tree import PAPER_TREE, SIM_LAB
-from tests.zenoh_processes import Proc, free_port, prefix_of, start_agent, write_site
+from tests.zenoh_processes import START_TIMEOUT_S, Proc, free_port, prefix_of, start_agent, write_site
 
 
 def test_progress_fraction_is_done_over_total_clipped_to_one():
@@ -50,7 +50,7 @@ def test_client_sees_the_agents_progress_move_while_a_goal_runs(tmp_path, procs)
         procs.append(start_agent(tmp_path, site, "monitor", extra=("--stub-move-polls", "100")))
         client = ZenohMonitorClient(session, prefix=settings.prefix, name="monitor", request_timeout_s=1.0)
         try:
-            client.connect(15.0)
+            client.connect(START_TIMEOUT_S)
             handle = client.move_base(client.robot_pose())
             fractions = []
             deadline = time.monotonic() + 10.0

@@ -9,7 +9,7 @@ import zenoh
 from drivers.messages import CommandState
 from drivers.zenoh.client import ZenohMonitorClient
 from drivers.zenoh.config import ZenohSettings, router_config
-from tests.zenoh_processes import Proc, free_port, prefix_of, start_agent, write_site
+from tests.zenoh_processes import START_TIMEOUT_S, Proc, free_port, prefix_of, start_agent, write_site
 
 
 @pytest.fixture
@@ -44,7 +44,7 @@ def test_a_cancelled_goal_ends_cancelled_on_the_robot_and_a_finished_one_is_not_
         _monitor(tmp_path, procs, site, "--stub-move-polls", "500")  # about 10 s at 50 polls a second
         client = ZenohMonitorClient(session, prefix=settings.prefix, name="monitor", request_timeout_s=1.0)
         try:
-            client.connect(15.0)
+            client.connect(START_TIMEOUT_S)
             long = client.move_base(client.robot_pose())
             assert _until(lambda: long.state() is CommandState.RUNNING)
             long.cancel()

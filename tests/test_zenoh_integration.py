@@ -14,7 +14,16 @@ from drivers.messages import CommandState
 from drivers.zenoh.client import ZenohMonitorClient
 from drivers.zenoh.config import ZenohSettings, client_config, router_config
 from drivers.zenoh.wire import GoalRequest, dump
-from tests.zenoh_processes import REPO, Proc, free_port, prefix_of, start_agent, start_router, write_site
+from tests.zenoh_processes import (
+    REPO,
+    START_TIMEOUT_S,
+    Proc,
+    free_port,
+    prefix_of,
+    start_agent,
+    start_router,
+    write_site,
+)
 
 PAPER_TREE = str(REPO / "trees" / "paper_original.xml")
 
@@ -143,7 +152,7 @@ def _router_with_monitor(tmp_path, procs, *agent_args):
         procs.append(agent)
         client = ZenohMonitorClient(session, prefix=settings.prefix, name="monitor", request_timeout_s=1.0)
         try:
-            client.connect(15.0)
+            client.connect(START_TIMEOUT_S)
             yield session, client, agent, settings.prefix
         finally:
             client.close()

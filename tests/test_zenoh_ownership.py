@@ -13,7 +13,15 @@ from drivers.zenoh.config import client_config
 from drivers.zenoh.wire import GoalRequest, dump
 from orchestrator.sites.site import load_site
 from sim_stubs.stub.world import StubWorld, paper_lab_scenario
-from tests.zenoh_processes import REPO, Proc, free_port, start_agent, start_router, write_site
+from tests.zenoh_processes import (
+    REPO,
+    START_TIMEOUT_S,
+    Proc,
+    free_port,
+    start_agent,
+    start_router,
+    write_site,
+)
 
 
 @pytest.fixture
@@ -53,7 +61,7 @@ def test_a_robot_owned_by_a_run_refuses_another_run_naming_the_owner(lab):
     procs.append(agent)
     with _session(settings) as a, _session(settings) as b:
         owner = _client(a, settings, "runA")
-        owner.connect(15.0)
+        owner.connect(START_TIMEOUT_S)
         intruder = _client(b, settings, "runB")
         with pytest.raises(ClaimRefused, match="robot 'monitor' is owned by run runA"):
             intruder.connect(5.0)

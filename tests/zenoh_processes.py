@@ -13,6 +13,11 @@ import time
 import uuid
 from pathlib import Path
 
+# How long a test waits for a process or a robot to come up. Generous: it bounds only a failing
+# test (a dead process fails at once), and with `make test` on two workers a loaded machine
+# starts a Zenoh process slowly (20 s, then 15 s, were missed in CI at load ~10).
+START_TIMEOUT_S = 120.0
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -74,7 +79,7 @@ class Proc:
     def text(self) -> str:
         return self.log.read_text()
 
-    def wait_for(self, needle: str, timeout_s: float = 120.0) -> None:
+    def wait_for(self, needle: str, timeout_s: float = START_TIMEOUT_S) -> None:
         # Generous: it bounds only a failing test (a dead process fails at once), and a loaded
         # machine starts a Zenoh process slowly (20 s was missed in CI at load ~10).
         deadline = time.monotonic() + timeout_s

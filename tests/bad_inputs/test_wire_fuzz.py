@@ -38,7 +38,7 @@ from tests.bad_inputs.wire_strategies import (
     requests,
     weighted,
 )
-from tests.zenoh_processes import Proc, free_port, prefix_of, start_agent, write_site
+from tests.zenoh_processes import START_TIMEOUT_S, Proc, free_port, prefix_of, start_agent, write_site
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
@@ -136,7 +136,7 @@ def stub_agent(tmp_path_factory):
         try:
             agent.wait_for("spotter agent: serving", timeout_s=30)
             for owner in owners:
-                owner.connect(15.0)  # claims the robot for run 'fuzz-run'
+                owner.connect(START_TIMEOUT_S)  # claims the robot for run 'fuzz-run'
             _RUN["run_id"] = "fuzz-run"
             states = _States(session)
             states.fresh("monitor", 0.0, timeout_s=15)

@@ -16,69 +16,26 @@ of the tick period; and whether every stop acted at the first tick after its req
 from __future__ import annotations
 
 import argparse
-import json
 import random
 import statistics
 import tempfile
-import time
-import urllib.request
 from pathlib import Path
 
-from tests.zenoh_processes import Proc, free_port
-
-
-def _get(url: str) -> dict:
-    with urllib.request.urlopen(url, timeout=5) as r:
-        return json.loads(r.read())
+from tests.page_stop import acted_at_the_first_tick, stop_events, stop_from_the_page
 
 
 def one_run(tmp: Path, rate_hz: float, delay_s: float) -> dict:
     """Start a --sim run and its page, stop it ``delay_s`` after its tree runs; the record's stamps."""
-    record = tmp / "rec"
-    run = Proc(
-        ["run", "trees/cooperative_pick_place.xml", "--sim", "--rate", str(rate_hz), "--record", str(record)],
-        tmp / "run.log",
-    )
-    view = None
-    try:
-        run.wait_for("spotter view --site", timeout_s=120)
-        port = free_port()
-        view = Proc(
-            ["view", "--site", str(record / "sim-site.yaml"), "--operator", "alice", "--port", str(port)],
-            tmp / "view.log",
-        )
-        view.wait_for("spotter view: serving", timeout_s=60)
-        base = f"http://127.0.0.1:{port}/"
-        deadline = time.monotonic() + 300
-        run_id = None
-        while run_id is None and time.monotonic() < deadline and run.p.poll() is None:
-            runs = _get(base + "api/state")["runs"]
-            run_id = next(
-                (k for k, r in runs.items() if r.get("alive") and "RUNNING" in r.get("status", {}).values()),
-                None,
-            )
-            time.sleep(0.05)
-        if run_id is None:
-            raise RuntimeError("the run never ran: " + run.text()[-2000:])
-        time.sleep(delay_s)
-        req = urllib.request.Request(base + f"api/runs/{run_id}/stop", data=b"{}", method="POST")
-        with urllib.request.urlopen(req, timeout=10) as r:
-            assert json.loads(r.read())["ok"]
-        run.wait(120)
-    finally:
-        for p in (view, run):
-            if p is not None:
-                p.close()
-    events = [json.loads(x) for x in (record / "events.jsonl").read_text().splitlines()]
-    stop = next((e for e in events if e["type"] == "operator_stop"), None)
-    halt = next((e for e in events if e["type"] == "halt"), None)
+    stopped = stop_from_the_page(tmp, delay_s=delay_s, rate_hz=rate_hz)
+    if stopped.returncode is None:
+        raise RuntimeError("the run never ran: " + stopped.log[-2000:])
+    stop, halt, events = stop_events(stopped.record)
     if stop is None or halt is None:  # the run ended by itself before the request
         return {}
     t0 = stop["t_page_request_s"]
     robots = halt["robots"].values()
     return {
-        "at_first_tick": halt["before_tick"] == stop["before_tick"]
-        and max(e["tick"] for e in events) == stop["before_tick"] - 1,
+        "at_first_tick": acted_at_the_first_tick(stop, halt, events),
         "to_run_ms": (stop["t_request_s"] - t0) * 1e3,
         "to_check_ms": (halt["t_found_s"] - t0) * 1e3,
         "to_sent_ms": (max(r["t_sent_s"] for r in robots) - t0) * 1e3,

@@ -21,7 +21,7 @@ from drivers.messages import Pose
 from drivers.zenoh.config import client_config
 from orchestrator.sites.site import load_site
 from orchestrator.view.cuboid_overlay import cuboid_corners_m, project_points_px
-from tests.zenoh_processes import REPO, Proc, free_port, start_agent, start_router, write_site
+from tests.zenoh_processes import REPO, Proc, free_port, start_agent, start_router, write_acl_site
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 FLAGS = [
@@ -35,21 +35,6 @@ FLAGS = [
     "--disable-sync",
 ]
 TREE = str(REPO / "trees" / "cooperative_pick_place.xml")
-USERS = ("orchestrator", "monitor", "manipulator", "viewer", "world", "alice")
-AUTH = """\
-    access_control: true
-    auth:
-      dictionary_file: users.txt
-      orchestrator: {user: orchestrator, password_file: orchestrator.pw}
-      robots:
-        monitor: {user: monitor, password_file: monitor.pw}
-        manipulator: {user: manipulator, password_file: manipulator.pw}
-      viewers:
-        viewer: {user: viewer, password_file: viewer.pw}
-      operators:
-        alice: {user: alice, password_file: alice.pw}
-      world: {user: world, password_file: world.pw}
-    """
 
 pytestmark = pytest.mark.skipif(not shutil.which("chromium"), reason="Debian's chromium is not installed")
 
@@ -71,10 +56,7 @@ def lab(tmp_path_factory):
     from playwright.sync_api import sync_playwright
 
     tmp = tmp_path_factory.mktemp("view")
-    (tmp / "users.txt").write_text("".join(f"{u}:{u}-secret\n" for u in USERS))
-    for u in USERS:
-        (tmp / f"{u}.pw").write_text(f"{u}-secret\n")
-    site = write_site(tmp, free_port(), extra_zenoh=AUTH)
+    site = write_acl_site(tmp, free_port(), operators=("alice",))
     procs = [start_router(tmp, site)]
     pw = sync_playwright().start()
     browser = None

@@ -14,28 +14,24 @@ from drivers.zenoh.client import ZenohMonitorClient
 from drivers.zenoh.config import Credentials, client_config
 from drivers.zenoh.wire import GoalRequest, dump
 from orchestrator.sites.site import load_site
-from tests.zenoh_processes import REPO, free_port, start_agent, start_router, write_site
+from tests.zenoh_processes import (
+    ACL_USERS,
+    REPO,
+    acl_zenoh_block,
+    free_port,
+    start_agent,
+    start_router,
+    write_acl_site,
+    write_site,
+)
 
-USERS = ("orchestrator", "monitor", "manipulator", "viewer", "world")
-AUTH = """\
-    access_control: true
-    auth:
-      dictionary_file: users.txt
-      orchestrator: {user: orchestrator, password_file: orchestrator.pw}
-      robots:
-        monitor: {user: monitor, password_file: monitor.pw}
-        manipulator: {user: manipulator, password_file: manipulator.pw}
-      viewers:
-        viewer: {user: viewer, password_file: viewer.pw}
-      world: {user: world, password_file: world.pw}
-    """
+# test_zenoh_forgery.py reads these two.
+USERS = ACL_USERS
+AUTH = acl_zenoh_block()
 
 
 def auth_site(tmp_path, port):
-    (tmp_path / "users.txt").write_text("".join(f"{u}:{u}-secret\n" for u in USERS))
-    for u in (*USERS, "intruder"):
-        (tmp_path / f"{u}.pw").write_text(f"{u}-secret\n" if u != "intruder" else "guess\n")
-    return write_site(tmp_path, port, extra_zenoh=AUTH)
+    return write_acl_site(tmp_path, port)
 
 
 @pytest.fixture(scope="module")

@@ -56,6 +56,40 @@ def write_site(
     return path
 
 
+ACL_USERS = ("orchestrator", "monitor", "manipulator", "viewer", "world")
+
+
+def acl_zenoh_block(operators: tuple[str, ...] = ()) -> str:
+    """The site's ``zenoh:`` keys for authentication and access control with the lab's users."""
+    ops = "".join(f"    {u}: {{user: {u}, password_file: {u}.pw}}\n" for u in operators)
+    return (
+        "access_control: true\n"
+        "auth:\n"
+        "  dictionary_file: users.txt\n"
+        "  orchestrator: {user: orchestrator, password_file: orchestrator.pw}\n"
+        "  robots:\n"
+        "    monitor: {user: monitor, password_file: monitor.pw}\n"
+        "    manipulator: {user: manipulator, password_file: manipulator.pw}\n"
+        "  viewers:\n"
+        "    viewer: {user: viewer, password_file: viewer.pw}\n"
+        + (f"  operators:\n{ops}" if operators else "")
+        + "  world: {user: world, password_file: world.pw}\n"
+    )
+
+
+def write_acl_site(
+    tmp_path: Path, port: int, *, operators: tuple[str, ...] = (), extra_zenoh: str = ""
+) -> Path:
+    """An access-controlled lab site, its dictionary and one password file per user (``<user>-secret``),
+    plus ``intruder.pw`` holding a wrong password."""
+    users = (*ACL_USERS, *operators)
+    (tmp_path / "users.txt").write_text("".join(f"{u}:{u}-secret\n" for u in users))
+    for u in users:
+        (tmp_path / f"{u}.pw").write_text(f"{u}-secret\n")
+    (tmp_path / "intruder.pw").write_text("guess\n")
+    return write_site(tmp_path, port, extra_zenoh=acl_zenoh_block(operators) + extra_zenoh)
+
+
 def prefix_of(site: Path) -> str:
     from orchestrator.sites.site import load_site
 

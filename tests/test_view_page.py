@@ -275,6 +275,41 @@ def test_the_d_plot_draws_a_cylinders_views_against_the_threshold_applied_in_the
     assert unit == "D, cm^-4"
 
 
+def test_the_event_log_shows_angles_wrapped_and_rounded_as_the_console_does(lab, tmp_path):
+    rec = tmp_path / "angles"
+    rec.mkdir()
+    t = time.time()
+    events = [
+        {"t": t, "tick": 0, "type": "start", "tree": TREE, "site": "lab"},
+        {"t": t + 0.1, "tick": 1, "type": "view", "index": 0, "alpha_deg": 0.000525, "d_optimality": 2.0e4},
+        {
+            "t": t + 0.2,
+            "tick": 2,
+            "type": "view",
+            "index": 1,
+            "alpha_deg": 359.985,
+            "d_optimality": 1234567.89,
+        },
+        {"t": t + 0.3, "tick": 3, "type": "end", "outcome": "SUCCESS", "reason": ""},
+    ]
+    (rec / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    report = {"outcome": "SUCCESS", "failure_reason": "", "ticks": 3, "viewpoints": []}
+    (rec / "report.json").write_text(json.dumps(report))
+    port = free_port()
+    p = Proc(["view", "--record", str(rec), "--speed", "0", "--port", str(port)], tmp_path / "replay.log")
+    lab["procs"].append(p)
+    p.wait_for("spotter view: serving", timeout_s=120)
+    page = lab["browser"].new_page()
+    page.goto(f"http://127.0.0.1:{port}/")
+    page.wait_for_function("document.querySelectorAll('#log li.ev-view').length == 2")
+    lines = page.locator("#log li.ev-view").all_text_contents()
+    page.close()
+    p.close()
+    # newest first; 0.000525 and 359.985 both read 0, a large D keeps 4 significant digits
+    assert "alpha_deg=0 d_optimality=1.235e+6" in lines[0]
+    assert "alpha_deg=0 d_optimality=20000" in lines[1]
+
+
 def test_the_server_refuses_commands_without_operator_credentials(lab):
     req = urllib.request.Request(lab["urls"]["viewer"] + "api/runs/x/stop", data=b"{}", method="POST")
     with pytest.raises(urllib.error.HTTPError) as err:

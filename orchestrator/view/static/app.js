@@ -265,6 +265,22 @@ function renderD(r) {
   est.textContent = g ? `estimate ${r.estimate.label || ""}: ${g.dims_m.map(d => (d * 100).toFixed(1)).join(" × ")} cm at (${g.centre_m[0].toFixed(2)}, ${g.centre_m[1].toFixed(2)}) m` : "";
 }
 
+// A view angle as the console shows it (behaviours/viewpoint/shown_angle.py): wrapped to [0, 360),
+// rounded to 0.1 degree, so a bearing measured back from a pose reads 0, not 0.000525 or 359.985.
+function shownDeg(deg) {
+  const v = ((Math.round(deg * 10) / 10) % 360 + 360) % 360;
+  return String(Math.round(v * 10) / 10 + 0);
+}
+
+// A logged value: angles in degrees as above, other numbers to 4 significant digits.
+function shownValue(key, v) {
+  if (typeof v !== "number") return JSON.stringify(v);
+  if (key.endsWith("_deg")) return shownDeg(v);
+  if (Number.isInteger(v)) return String(v);
+  const p = v.toPrecision(4);
+  return p.includes("e") ? p : String(Number(p));
+}
+
 function renderLog(r) {
   const ol = document.getElementById("log");
   ol.innerHTML = "";
@@ -272,7 +288,7 @@ function renderLog(r) {
     const t = new Date(e.t * 1000).toISOString().slice(11, 23);
     const what = e.type === "status" ? `${short(e.node)} ${e.status}${e.feedback ? ": " + e.feedback : ""}`
       : e.type === "feedback" ? `${short(e.node)}: ${e.feedback || ""}`
-      : `${e.type} ${Object.entries(e).filter(([k]) => !["t", "tick", "type"].includes(k)).map(([k, v]) => k + "=" + JSON.stringify(v)).join(" ")}`;
+      : `${e.type} ${Object.entries(e).filter(([k]) => !["t", "tick", "type"].includes(k)).map(([k, v]) => k + "=" + shownValue(k, v)).join(" ")}`;
     html("li", { class: "ev-" + e.type }, ol, `${t} tick ${e.tick} ${what}`);
   }
 }

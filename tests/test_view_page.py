@@ -160,6 +160,31 @@ def test_an_operators_stop_stops_both_robots_and_the_record_names_the_operator(l
     page.close()
 
 
+def test_a_robot_that_goes_away_mid_goal_shows_gone_without_its_stale_goal(lab):
+    agents = start_agent(
+        lab["tmp"], lab["site"], "monitor", "manipulator", extra=("--stub-move-polls", "400")
+    )
+    lab["procs"].append(agents)
+    agents.wait_for("spotter agent: serving", timeout_s=120)
+    page = open_page(lab, "viewer")
+    run, _ = start_run(lab, "gone-run", "--rate", "20")
+    live_run_id(page)
+    page.wait_for_function(
+        "Object.values(S.robots).some(r => (r.active_goals || []).length > 0)", timeout=120_000
+    )
+    busy, goal = page.evaluate(
+        "(() => { const n = Object.keys(S.robots).find(k => (S.robots[k].active_goals || []).length > 0);"
+        " return [n, S.robots[n].active_goals[0]]; })()"
+    )
+    agents.p.kill()
+    page.wait_for_selector(f'.robot.gone[data-robot="{busy}"]', timeout=30_000)
+    card = next(c for c in _cards(page) if c["name"] == busy)
+    assert "goal unknown (robot gone)" in card["text"]
+    assert goal not in card["text"] and "owner run unknown" in card["text"]
+    assert run.wait(60) == 1  # the run failed on the lost robot
+    page.close()
+
+
 def test_a_viewer_has_no_stop_button_and_cannot_stop_or_approve(lab):
     page = open_page(lab, "viewer")
     run, rec = start_run(lab, "viewer-run", "--stub", "--bus", "--rate", "10")

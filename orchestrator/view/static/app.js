@@ -181,6 +181,11 @@ function renderRobots(r) {
     html("span", {}, card, ((S.site.robots || {})[name] || a.role || "") + " · " +
       (alive === null ? "in the run's process" : alive ? "alive" : "gone"));
     html("div", {}, card, "pose " + (pose ? `x ${pose[0].toFixed(2)} m, y ${pose[1].toFixed(2)} m, yaw ${(pose[2] * 57.2958).toFixed(0)}°` : "unknown"));
+    if (alive === false) {  // its last state is stale: the goal and owner it showed are not known now
+      html("div", {}, card, "goal unknown (robot gone)");
+      html("div", {}, card, "owner run unknown");
+      continue;
+    }
     html("div", {}, card, "goal " + (leaf ? short(leaf) : (a.active_goals || []).join(", ") || "none") +
       (fb && fb.feedback ? " · " + fb.feedback : ""));
     html("div", {}, card, "owner run " + (a.owner || (r && r.alive && leaf ? r.run_id : "none")));

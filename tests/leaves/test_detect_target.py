@@ -38,3 +38,24 @@ def test_stays_running_with_the_robots_progress_until_the_detection_arrives(leaf
     assert t.tick() is Status.RUNNING and t.feedback == "detecting: detect 1/3"
     assert t.tick() is Status.RUNNING and t.feedback == "detecting: detect 2/3"
     assert t.tick() is Status.SUCCESS
+
+
+def test_passes_over_a_same_label_object_standing_on_a_placement_spot(leaf_on_stub):
+    # The stub lab's second bottle stands on spot A (1.2, 0.0): it is reported first, at the same score.
+    t = leaf_on_stub(DetectTarget, {"robot": "monitor", "label": "bottle"})
+    assert t.run() is Status.SUCCESS
+    assert t.output("target").centre.y_m == pytest.approx(1.5)
+    assert t.report["target"]["passed_over_at_spots"] == ["A"]
+    assert t.feedback.endswith("not the one on spot A")
+
+
+def test_fails_naming_the_spot_when_the_only_detection_stands_on_one(leaf_on_stub):
+    t = leaf_on_stub(DetectTarget, {"robot": "monitor", "label": "bottle", "spot_clearance_m": 2.0})
+    assert t.run() is Status.FAILURE
+    assert t.feedback.startswith("every 'bottle' seen stands on a placement spot (A)")
+
+
+def test_a_zero_clearance_keeps_detections_on_spots(leaf_on_stub):
+    t = leaf_on_stub(DetectTarget, {"robot": "monitor", "label": "bottle", "spot_clearance_m": 0.0})
+    assert t.run() is Status.SUCCESS
+    assert t.report["target"]["passed_over_at_spots"] == []

@@ -31,6 +31,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+import yaml  # noqa: E402
 import zenoh  # noqa: E402
 
 from drivers.messages import CommandState, Pose  # noqa: E402
@@ -45,23 +46,24 @@ FLOODER = """
 import sys, threading, time, zenoh
 from drivers.zenoh.config import client_config
 from orchestrator.sites.site import load_site
-z = load_site(sys.argv[1]).zenoh
-prio = zenoh.Priority.INTERACTIVE_HIGH if sys.argv[3] == "high" else zenoh.Priority.DATA
-s = zenoh.open(client_config(z, connect_timeout_s=10.0))
-slots = threading.Semaphore(64 if sys.argv[5] == "bounded" else 10**9)  # queries in flight
+site, run, prio, duration_s, inflight, sessions = sys.argv[1:7]
+z = load_site(site).zenoh
+prio = zenoh.Priority.INTERACTIVE_HIGH if prio == "high" else zenoh.Priority.DATA
+ss = [zenoh.open(client_config(z, connect_timeout_s=10.0)) for _ in range(int(sessions))]
+slots = threading.Semaphore(64 if inflight == "bounded" else 10**9)  # queries in flight
 key = f"{z.prefix}/monitor/cmd/detect"
-run = sys.argv[2]
-sent = 0
-end = time.monotonic() + float(sys.argv[4])
+sent, last = 0, 0.0
+end = time.monotonic() + float(duration_s)
 print("flooding", flush=True)
 while time.monotonic() < end:
     slots.acquire()
     body = '{"goal_id":"f%d","args":{"label":"bottle"},"run_id":"%s"}' % (sent, run)
-    s.get(key, zenoh.handlers.Callback(lambda r: None, slots.release), payload=body,
+    ss[sent % len(ss)].get(key, zenoh.handlers.Callback(lambda r: None, slots.release), payload=body,
           attachment=f"{run}:{'0' * 32}".encode(), priority=prio, timeout=1.0)
     sent += 1
-    if sent % 500 == 0:
-        print("sent", sent, time.monotonic(), flush=True)
+    if time.monotonic() - last > 0.5:
+        last = time.monotonic()
+        print("sent", sent, last, flush=True)
 """
 
 
@@ -80,10 +82,13 @@ with zenoh.open(client_config(z, connect_timeout_s=10.0)) as s:
 class Proc:
     """A child process logging to a file; killed (its group) at close."""
 
-    def __init__(self, args: list[str], log: Path, module: bool = True) -> None:
+    def __init__(self, args: list[str], log: Path, module: bool = True, raw: bool = False) -> None:
         self.log = log
         self._out = log.open("w")
-        cmd = [sys.executable, "-m", "orchestrator.cli", *args] if module else [sys.executable, *args]
+        if raw:
+            cmd = args
+        else:
+            cmd = [sys.executable, "-m", "orchestrator.cli", *args] if module else [sys.executable, *args]
         self.p = subprocess.Popen(
             cmd, cwd=REPO, stdout=self._out, stderr=subprocess.STDOUT, start_new_session=True
         )
@@ -151,8 +156,12 @@ def _load() -> str:
 
 
 # -- floods -------------------------------------------------------------------------------------
+OWNER_PERIOD_S = 0.1  # between the owner's commands: under the router's cap (session_query_rate_hz)
+
+
 def _owner_latencies(client: ZenohMonitorClient, n: int, period_s: float) -> tuple[list[float], int]:
-    """Acceptance latency of ``n`` owner commands (detect), seconds; and how many were refused/lost."""
+    """Acceptance latency of ``n`` owner commands (detect), seconds; and how many were refused/lost.
+    Sent as plain queries (not through the client's pacer), so nothing but the network is timed."""
     lat, lost = [], 0
     key = client.keys.cmd("detect")
     for _ in range(n):
@@ -178,15 +187,40 @@ def _owner_latencies(client: ZenohMonitorClient, n: int, period_s: float) -> tup
     return lat, lost
 
 
-FLOOD_CASES = (("default", "bounded"), ("high", "bounded"), ("high", "unbounded"))
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time of a process (all its threads), seconds."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+# (flooders' priority, queries in flight, Zenoh sessions per flooder process)
+FLOOD_CASES = (
+    ("default", "bounded", 1),
+    ("high", "bounded", 1),
+    ("high", "unbounded", 1),
+    ("high", "unbounded", 12),  # 5 x 12 sessions: near max_sessions, the most the router admits
+)
+NO_CAP = '{"session_query_rate_hz": 10000, "max_sessions": 100000}'  # the router's caps off
 
 
 def bench_flood(
-    tmp: Path, flooders: int, n: int, cases: tuple[tuple[str, str], ...] = FLOOD_CASES
-) -> dict[str, tuple[int, int, int]]:
-    """Returns case -> (owner commands accepted, lost, agent refusal log lines)."""
-    out: dict[str, tuple[int, int, int]] = {}
-    site = _site(tmp)
+    tmp: Path,
+    flooders: int,
+    n: int,
+    cases: tuple[tuple[str, str, int], ...] = FLOOD_CASES,
+    *,
+    capped: bool = True,
+    pin_cpu: int | None = None,
+) -> dict[tuple[str, str, int], tuple[int, int, int, float]]:
+    """Owner command latency while ``flooders`` processes flood the monitor's cmd/detect.
+
+    ``capped``: the router's per-session query cap on (the site's default) or off;
+    ``pin_cpu``: run the flooders on that CPU only (strangers elsewhere, one core's worth of
+    sending), else anywhere. Returns case -> (owner commands accepted, lost, agent refusal log
+    lines, stranger queries the agent read a second).
+    """
+    out: dict[tuple[str, str, int], tuple[int, int, int, float]] = {}
+    site = _site(tmp, extra="" if capped else NO_CAP)
     z = load_site(site).zenoh
     procs = [Proc(["router", "--site", str(site)], tmp / "flood-router.log")]
     try:
@@ -197,51 +231,84 @@ def bench_flood(
         with zenoh.open(client_config(z, connect_timeout_s=10.0)) as s:
             owner = ZenohMonitorClient(s, prefix=z.prefix, name="monitor", request_timeout_s=2.0)
             owner.connect(20.0)
-            print(f"flood: {flooders} non-owner processes flooding cmd/detect on one stub agent; {_load()}")
-            base, lost = _owner_latencies(owner, n, 0.02)
-            print(f"  owner acceptance, no flood (baseline): {_pcts(base)}, lost {lost}")
-            for prio, inflight in cases:
+            cap = (
+                f"router cap {z.session_query_rate_hz:g} queries/s per session and kind, "
+                f"max {z.max_sessions} sessions"
+                if capped
+                else "router caps OFF"
+            )
+            where = f"pinned to CPU {pin_cpu}" if pin_cpu is not None else "on any CPU"
+            print(
+                f"flood: {flooders} stranger processes {where} flooding cmd/detect on one stub agent; {cap}"
+            )
+            base, lost = _owner_latencies(owner, n, OWNER_PERIOD_S)
+            print(f"  owner acceptance, no flood (baseline): {_pcts(base)}, lost {lost}; {_load()}")
+            for prio, inflight, sessions in cases:
                 lines_before = agent.text().count("refused")
+                pin = ["taskset", "-c", str(pin_cpu)] if pin_cpu is not None else []
                 fl = [
                     Proc(
-                        ["-c", FLOODER, str(site), f"stranger{k}", prio, "600", inflight],
-                        tmp / f"flood-{prio}-{inflight}-{k}.log",
+                        [
+                            *pin,
+                            sys.executable,
+                            "-c",
+                            FLOODER,
+                            str(site),
+                            f"stranger{k}",
+                            prio,
+                            "600",
+                            inflight,
+                            str(sessions),
+                        ],
+                        tmp / f"flood-{prio}-{inflight}-{sessions}-{k}.log",
                         module=False,
+                        raw=True,
                     )
                     for k in range(flooders)
                 ]
                 procs += fl
                 for f in fl:
-                    f.wait_for("flooding")
+                    f.wait_for("flooding", 120)
                 time.sleep(1.0)
+                watch = {"router": procs[0].p.pid, "agent": agent.p.pid, "owner": os.getpid()}
+                cpu0 = {k: _cpu_s(p) for k, p in watch.items()}
+                fcpu0 = sum(_cpu_s(f.p.pid) for f in fl)
+                refusals0 = _refused(agent.text())
                 t0 = time.monotonic()
-                lat, lost = _owner_latencies(owner, n, 0.02)
+                lat, lost = _owner_latencies(owner, n, OWNER_PERIOD_S)
                 dur = time.monotonic() - t0
-                for f in fl:
-                    os.killpg(f.p.pid, signal.SIGINT)
-                counts = []
+                load = _load()
+                share = {k: (_cpu_s(p) - cpu0[k]) / dur for k, p in watch.items()}
+                share["flooders"] = (sum(_cpu_s(f.p.pid) for f in fl) - fcpu0) / dur
+                read_hz = (_refused(agent.text()) - refusals0) / dur
+                sent = [_sent(f.text()) for f in fl]
                 for f in fl:
                     f.close()
-                    m = re.search(r"sent (\d+)", f.text())
-                    counts.append(int(m.group(1)) if m else 0)
                 lines = agent.text().count("refused") - lines_before
-                rate = (
-                    "n/a (killed before reporting)"
-                    if not any(counts)
-                    else f"{sum(counts) / (dur + 1.0):.0f} req/s"
-                )
+                out[(prio, inflight, sessions)] = (len(lat), lost, lines, read_hz)
                 print(
                     f"  owner acceptance, flood at {'Zenoh default' if prio == 'default' else 'the owner'}'s "
-                    f"priority, {inflight} queries in flight: {_pcts(lat)}, lost {lost}; "
-                    f"strangers sent {rate}; "
-                    f"agent refusal log lines {lines} over {dur:.0f} s; "
-                    f"agent peak RSS {agent.peak_rss_mb():.0f} MB"
+                    f"priority, {inflight} queries in flight, {sessions} session(s) each: {_pcts(lat)}, "
+                    f"lost {lost}; strangers sent {sum(sent) / dur:.0f} queries/s, the agent read "
+                    f"{read_hz:.0f}/s (refusal log lines {lines} over {dur:.0f} s); CPU cores used: "
+                    + ", ".join(f"{k} {v:.2f}" for k, v in share.items())
+                    + f"; agent peak RSS {agent.peak_rss_mb():.0f} MB; {load}"
                 )
             owner.close()
     finally:
         for p in procs:
             p.close()
     return out
+
+
+def _refused(log: str) -> int:
+    """Stranger queries the agent refused or held, from its refusal log (one line per peer per 5 s)."""
+    return sum(int(m) for m in re.findall(r"refused (\d+) request", log))
+
+
+def _sent(log: str) -> int:
+    counts = re.findall(r"^sent (\d+)", log, re.M)
+    return int(counts[-1]) if counts else 0
 
 
 # -- limits -------------------------------------------------------------------------------------
@@ -501,6 +568,174 @@ def bench_pairs(tmp: Path, pairs: int) -> None:
             p.close()
 
 
+# -- pairs on the simulated world --------------------------------------------------------------
+CELL_M = 30.0  # between the pairs' copies of the lab: beyond the camera's 10 m depth range
+
+
+class _NoAliases(yaml.SafeDumper):
+    def ignore_aliases(self, data: object) -> bool:  # the scene loader refuses YAML aliases
+        return True
+
+
+def cells_scene(pairs: int) -> dict:
+    """The paper's lab (sim_stubs/scenes/paper_lab.yaml) copied ``pairs`` times along x,
+    ``CELL_M`` apart: cell i's tables, objects and robots are suffixed ``_i`` (robots ``monitori``,
+    ``manipulatori``), so one simulated world holds every pair's task."""
+    base = yaml.safe_load((REPO / "sim_stubs" / "scenes" / "paper_lab.yaml").read_text())
+    out = {**copy.deepcopy(base), "name": f"paper_lab_x{pairs}", "tables": [], "objects": [], "robots": {}}
+    jitter = []
+    for i in range(pairs):
+        dx = i * CELL_M
+        out["tables"] += [{**t, "name": f"{t['name']}_{i}", "x_m": t["x_m"] + dx} for t in base["tables"]]
+        for o in base["objects"]:
+            o = {("on" if k is True else k): v for k, v in o.items()}  # PyYAML reads the key `on` as True
+            if o.get("on") not in (None, "floor", "table"):
+                o["on"] = f"{o['on']}_{i}"
+            out["objects"].append({**o, "name": f"{o['name']}_{i}", "x_m": o["x_m"] + dx})
+        jitter += [f"{name}_{i}" for name in base["pose_jitter"]["objects"]]
+        out["robots"].update({f"{r}{i}": {**p, "x_m": p["x_m"] + dx} for r, p in base["robots"].items()})
+    out["pose_jitter"] = {**base["pose_jitter"], "objects": jitter}
+    return out
+
+
+def _cells_site(tmp: Path, pairs: int, scene: dict) -> Path:
+    """A site of ``pairs`` monitor/manipulator pairs at their cells' start poses, with each cell's
+    spots (``Ai``, ``Bi``) and the scene's tables as obstacles."""
+    path = _site(tmp, pairs)
+    site = yaml.safe_load(path.read_text())
+    spots = site["placement_spots"]
+    site["placement_spots"] = {
+        f"{name}{i}": {**xyz, "x_m": xyz["x_m"] + i * CELL_M}
+        for i in range(pairs)
+        for name, xyz in spots.items()
+    }
+    for name, pose in scene["robots"].items():
+        site["robots"][name]["start_pose"] = pose
+    site["obstacles"] = [
+        {k: t[k] for k in ("name", "x_m", "y_m", "length_m", "width_m", "yaw_rad") if k in t}
+        for t in scene["tables"]
+    ]
+    path.write_text(yaml.dump(site, Dumper=_NoAliases, sort_keys=False))
+    return path
+
+
+def bench_sim_pairs(
+    tmp: Path, pairs: int, n_samples: int, time_scale: float = 10.0
+) -> tuple[int, float, float]:
+    """``pairs`` concurrent cooperative_pick_place runs on ``pairs`` simulated pairs: one router,
+    one simulated world (:func:`cells_scene`), one agent process per pair (`agent --sim`: rendered
+    frames through the perception pipeline), each tree's ``n_samples`` per view set to
+    ``n_samples``. Returns (runs succeeded, wall time s, peak RSS of all processes together MB)."""
+    scene = cells_scene(pairs)
+    scene_path = tmp / "cells-scene.yaml"
+    scene_path.write_text(yaml.dump(scene, Dumper=_NoAliases, sort_keys=False))
+    # Each agent renders its own cell only (the renderer's material table holds one lab).
+    cell_paths = []
+    for i in range(pairs):
+        cell = {
+            **scene,
+            "tables": [t for t in scene["tables"] if t["name"].endswith(f"_{i}")],
+            "objects": [o for o in scene["objects"] if o["name"].endswith(f"_{i}")],
+            "robots": {r: scene["robots"][r] for r in (f"monitor{i}", f"manipulator{i}")},
+            "pose_jitter": {
+                **scene["pose_jitter"],
+                "objects": [n for n in scene["pose_jitter"]["objects"] if n.endswith(f"_{i}")],
+            },
+        }
+        cell_paths.append(tmp / f"cells-scene-{i}.yaml")
+        cell_paths[-1].write_text(yaml.dump(cell, Dumper=_NoAliases, sort_keys=False))
+    site = _cells_site(tmp, pairs, scene)
+    common = ["--site", str(site), "--seed", "0", "--time-scale", str(time_scale)]
+    procs = [Proc(["router", "--site", str(site)], tmp / "simpairs-router.log")]
+    peaks: dict[str, float] = {}
+
+    def sample_peaks() -> None:
+        for p in procs:
+            try:
+                peaks[p.log.name] = max(peaks.get(p.log.name, 0.0), p.peak_rss_mb())
+            except (FileNotFoundError, ProcessLookupError):
+                pass  # exited; its last sample stands
+
+    try:
+        procs[0].wait_for("spotter router: serving")
+        world = Proc(["sim-world", *common, "--scene", str(scene_path)], tmp / "simpairs-world.log")
+        procs.append(world)
+        world.wait_for("spotter sim-world: serving", 300)
+        t_start = time.monotonic()
+        agents = [
+            Proc(
+                ["agent", f"monitor{i}", f"manipulator{i}", "--sim", *common, "--scene", str(cell_paths[i])],
+                tmp / f"simpairs-agent{i}.log",
+            )
+            for i in range(pairs)
+        ]
+        procs += agents
+        for a in agents:
+            a.wait_for("spotter agent: serving", 600)
+        print(
+            f"sim pairs: {pairs} agents serving after {time.monotonic() - t_start:.0f} s; {_load()}",
+            flush=True,
+        )
+        xml = (REPO / "trees" / "cooperative_pick_place.xml").read_text()
+        assert 'spots="A;B"' in xml and 'n_samples="1000"' in xml
+        runs = []
+        t0 = time.monotonic()
+        for i in range(pairs):
+            tree = tmp / f"sim_pick_place_{i}.xml"
+            tree.write_text(
+                xml.replace('robot="monitor"', f'robot="monitor{i}"')
+                .replace('robot="manipulator"', f'robot="manipulator{i}"')
+                .replace('spots="A;B"', f'spots="A{i};B{i}"')
+                .replace('n_samples="1000"', f'n_samples="{n_samples}"')
+            )
+            runs.append(
+                Proc(
+                    [
+                        "run",
+                        str(tree),
+                        "--site",
+                        str(site),
+                        "--quiet",
+                        "--record",
+                        str(tmp / f"simpairs-rec{i}"),
+                        "--connect-timeout",
+                        "300",
+                    ],
+                    tmp / f"simpairs-run{i}.log",
+                )
+            )
+        procs += runs
+        loads = []
+        while any(r.p.poll() is None for r in runs) and time.monotonic() - t0 < 3600:
+            sample_peaks()
+            loads.append(os.getloadavg()[0])
+            time.sleep(2.0)
+        codes = [r.p.poll() for r in runs]
+        took = time.monotonic() - t0
+        sample_peaks()
+        ok = sum(c == 0 for c in codes)
+        total = sum(peaks.values())
+        by_kind = {
+            kind: max((v for k, v in peaks.items() if kind in k), default=float("nan"))
+            for kind in ("router", "world", "agent", "run")
+        }
+        print(
+            f"sim pairs: {pairs} concurrent cooperative_pick_place runs on {pairs} simulated pairs (one "
+            f"router, "
+            f"one world, n_samples {n_samples} per view): {ok}/{pairs} succeeded in {took:.0f} s; peak RSS "
+            f"of all {len(peaks)} processes together {total:.0f} MB (largest: "
+            + ", ".join(f"{k} {v:.0f} MB" for k, v in by_kind.items())
+            + f"); 1-min load average {min(loads, default=0):.1f}-{max(loads, default=0):.1f} during the runs"
+        )
+        for r, c in zip(runs, codes):
+            if c != 0:
+                print(f"  {r.log.name}: exit {c}: {r.text().strip().splitlines()[-3:]}")
+        return ok, took, total
+    finally:
+        for p in procs:
+            p.close()
+
+
 # -- starts under load --------------------------------------------------------------------------
 def bench_starts(tmp: Path, n: int, burners: int) -> None:
     burn = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(burners)]
@@ -547,11 +782,25 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default="flood,limits,claims,freeze,pairs,starts")
     ap.add_argument("--pairs", type=int, default=10)
+    ap.add_argument("--sim-samples", type=int, default=200, help="sim-pairs: n_samples per view in each tree")
     ap.add_argument("--claim-trials", type=int, default=30)
     ap.add_argument("--claim-attempts", type=int, default=CLAIM_ATTEMPTS, help="1: canonical order alone")
     ap.add_argument("--freeze-trials", type=int, default=3)
     ap.add_argument("--flooders", type=int, default=5)
     ap.add_argument("--owner-commands", type=int, default=300)
+    ap.add_argument(
+        "--flood-cap",
+        choices=("on", "off", "both"),
+        default="both",
+        help="the router's per-session query cap (both: off, then on, in one run)",
+    )
+    ap.add_argument(
+        "--pin-flooders",
+        type=int,
+        default=None,
+        metavar="CPU",
+        help="run the flooders on this CPU only (strangers with one core's worth of sending)",
+    )
     ap.add_argument("--starts", type=int, default=20)
     ap.add_argument("--burners", type=int, default=8)
     ap.add_argument("--quick", action="store_true", help="small counts, for a look while developing")
@@ -562,7 +811,8 @@ def main() -> None:
         tmp = Path(d)
         only = set(a.only.split(","))
         if "flood" in only:
-            bench_flood(tmp, a.flooders, a.owner_commands)
+            for capped in {"on": (True,), "off": (False,), "both": (False, True)}[a.flood_cap]:
+                bench_flood(tmp, a.flooders, a.owner_commands, capped=capped, pin_cpu=a.pin_flooders)
         if "limits" in only:
             bench_limits(tmp)
         if "claims" in only:
@@ -571,6 +821,8 @@ def main() -> None:
             bench_freeze(tmp, a.freeze_trials)
         if "pairs" in only:
             bench_pairs(tmp, a.pairs)
+        if "sim-pairs" in only:
+            bench_sim_pairs(tmp, a.pairs, a.sim_samples)
         if "starts" in only:
             bench_starts(tmp, a.starts, a.burners)
 

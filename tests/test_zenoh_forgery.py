@@ -11,7 +11,8 @@ import time
 import pytest
 import zenoh
 
-from drivers.zenoh.config import client_config
+from drivers.zenoh.client import PACE_MARGIN
+from drivers.zenoh.config import ZenohSettings, client_config
 from drivers.zenoh.wire import CancelRequest, ClaimRequest, GoalRequest, RobotState, dump, owner_attachment
 from orchestrator.sites.site import load_site
 from tests.test_zenoh_roles import AUTH, USERS
@@ -71,6 +72,9 @@ def lab(tmp_path):
 
 
 def _errors(session, key, payload, attachment=None):
+    # Spaced as Spotter's clients space theirs: the router drops a session's queries of one kind
+    # to one robot that come closer than 1/session_query_rate_hz, with no reply.
+    time.sleep(PACE_MARGIN / ZenohSettings().session_query_rate_hz)
     replies = list(session.get(key, payload=payload, attachment=attachment, timeout=2.0))
     assert replies, f"no reply on {key}"
     return [r.err.payload.to_bytes().decode() if r.err is not None else "OK" for r in replies]

@@ -23,8 +23,10 @@ def test_under_a_flood_every_owner_command_is_accepted_and_refusals_are_logged_b
     # Flooders that bound their queries in flight (as Zenoh clients do): at Zenoh's default
     # priority, and at the owner's. An unbounded flood at the owner's priority is not covered
     # (see docs/protocol.md, Owner first).
-    cases = (("default", "bounded"), ("high", "bounded"))
-    for accepted, lost, lines in bench_flood(tmp_path, flooders, 40, cases).values():
+    cases = (("default", "bounded", 1), ("high", "bounded", 1))
+    out = bench_flood(tmp_path, flooders, 40, cases)
+    assert set(out) == set(cases)
+    for accepted, lost, lines, _read_hz in out.values():
         assert (accepted, lost) == (40, 0)
         # Each flooder is one peer: at most one line per peer per period (plus the period's first).
         assert lines <= flooders * (2 + 60 / REFUSAL_LOG_PERIOD_S)

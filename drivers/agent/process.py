@@ -12,7 +12,7 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from contextlib import ExitStack
 
 import zenoh
@@ -59,11 +59,12 @@ def open_session(
     )
 
 
-def serve_router(z: ZenohSettings, *, site_name: str, site_path: str) -> int:
-    """The site's standing Zenoh router: agents, orchestrators and viewers connect to it."""
+def serve_router(z: ZenohSettings, *, site_name: str, site_path: str, robots: Iterable[str] = ()) -> int:
+    """The site's standing Zenoh router: agents, orchestrators and viewers connect to it; each
+    session's queries to each of ``robots`` are capped (``zenoh.session_query_rate_hz``)."""
     done = until_signalled()
     try:
-        session = zenoh.open(router_config(z))
+        session = zenoh.open(router_config(z, robots))
     except zenoh.ZError as exc:
         raise UserError(site_path, "zenoh.router", f"cannot listen on {z.router}: {exc}") from None
     with session:

@@ -58,6 +58,27 @@ from drivers.zenoh.wire import (
 )
 
 OWNER_PRIORITY = zenoh.Priority.INTERACTIVE_HIGH  # above Zenoh's default (DATA) for strangers
+# The router drops a session's queries to a robot that come closer than 1/session_query_rate_hz
+# (drivers.zenoh.config.query_caps); clients space theirs this much wider, for the jitter between
+# sending and the router's receiving.
+PACE_MARGIN = 1.5
+
+
+class Pacer:
+    """Spaces one session's queries to one robot at least ``period_s`` apart: each call reserves
+    the next free slot and says how long to wait for it."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._next = 0.0
+        self._lock = threading.Lock()
+
+    def delay(self) -> float:
+        with self._lock:
+            now = time.monotonic()
+            at = max(now, self._next)
+            self._next = at + self.period_s
+            return at - now
 
 
 @dataclasses.dataclass
@@ -194,6 +215,9 @@ class ZenohRobotClient:
         run_id: the run this client commands for (default: a new id).
         secret: the run's secret (32 hex digits; default: a new one), never sent on a key
             other sessions can read.
+        query_rate_hz: the router's cap on this session's queries to the robot (site
+            ``zenoh.session_query_rate_hz``); queries are paced below it, and one the router
+            dropped anyway is sent again until its deadline.
     """
 
     def __init__(
@@ -206,8 +230,12 @@ class ZenohRobotClient:
         command_timeouts_s: dict[str, float] | None = None,
         run_id: str | None = None,
         secret: str | None = None,
+        query_rate_hz: float = 20.0,
     ) -> None:
         self.session, self._name = session, name
+        # One pacer per kind of query, as the router caps each kind separately.
+        self._pacers = {kind: Pacer(PACE_MARGIN / query_rate_hz) for kind in ("claim", "cmd", "goal", "info")}
+        self._closed = False
         self.run_id = run_id or _new_id()
         self._secret = secret or secrets.token_hex(16)
         self._attachment = owner_attachment(self.run_id, self._secret)
@@ -266,6 +294,7 @@ class ZenohRobotClient:
                 f"robot '{self.name}' is not reachable: no agent announced {self.keys.alive} "
                 f"within {timeout_s:g} s"
             )
+        time.sleep(self._pacers["info"].delay())
         replies = self.session.get(self.keys.info, timeout=max(0.1, deadline - time.monotonic()))
         for reply in replies:
             if reply.ok is not None:
@@ -287,6 +316,7 @@ class ZenohRobotClient:
         while True:
             oks: list[ClaimReply] = []
             errors: list[str] = []
+            time.sleep(self._pacers["claim"].delay())
             for reply in self.session.get(
                 self.keys.claim,
                 payload=request,
@@ -335,17 +365,15 @@ class ZenohRobotClient:
 
         def renew() -> None:
             while not self._renewing.wait(lease_s / 4):
-                try:
-                    self.session.get(
-                        self.keys.claim,
-                        on_reply,
-                        payload=request,
-                        priority=OWNER_PRIORITY,
-                        express=True,
-                        timeout=min(self.request_timeout_s, lease_s / 2),
-                    )
-                except zenoh.ZError:  # the session closed under us: the run is ending
-                    return
+                self._paced_get(
+                    self.keys.claim,
+                    on_reply,
+                    lambda: None,
+                    min(self.request_timeout_s, lease_s / 2),
+                    payload=request,
+                    priority=OWNER_PRIORITY,
+                    express=True,
+                )
 
         self._renewer = threading.Thread(target=renew, name=f"{self.name}-claim", daemon=True)
         self._renewer.start()
@@ -354,6 +382,7 @@ class ZenohRobotClient:
         """Give the robot up (bounded wait for the reply); the run may claim it again."""
         self._stop_renewing()
         request = dump(ClaimRequest(run_id=self.run_id, secret=self._secret, release=True))
+        time.sleep(self._pacers["claim"].delay())
         for _ in self.session.get(self.keys.claim, payload=request, timeout=self.request_timeout_s):
             pass
 
@@ -369,6 +398,7 @@ class ZenohRobotClient:
         deadline = time.monotonic() + self.request_timeout_s
         while self._flush and time.monotonic() < deadline:
             self._flush.popleft().wait(max(0.0, deadline - time.monotonic()))  # replied or timed out
+        self._closed = True  # no more resends
         for e in self._entities:
             e.undeclare()
         if self._owner_token is not None:
@@ -438,17 +468,61 @@ class ZenohRobotClient:
                 )
 
         request = GoalRequest(goal_id=goal_id, args=args, run_id=self.run_id)
-        self.session.get(
+        self._paced_get(
             self.keys.cmd(command),
             on_reply,
+            lambda: None,
+            self.request_timeout_s,
             payload=dump(request),
             encoding=json_encoding("GoalRequest"),
             attachment=self._attachment,
             priority=OWNER_PRIORITY,
             express=True,
-            timeout=self.request_timeout_s,
         )
         return handle
+
+    def _paced_get(self, key: str, on_reply: Any, on_done: Any, timeout_s: float, **options: Any) -> None:
+        """Send a query in this robot's next free slot (:class:`Pacer`), without blocking. A query
+        that ended with no reply at all before its deadline was dropped by the router's rate cap
+        (an agent answers every query it reads, and Zenoh's timeout is an error reply): it is
+        sent again in the next slot, until the deadline. ``on_done`` is called once, at the end."""
+        deadline = time.monotonic() + timeout_s
+        pacer = self._pacers[key[len(self.keys.root) + 1 :].split("/")[0]]
+
+        def attempt() -> None:
+            replied = False
+
+            def reply(r: zenoh.Reply) -> None:
+                nonlocal replied
+                replied = True
+                on_reply(r)
+
+            def done() -> None:
+                if not replied and not self._closed and time.monotonic() + pacer.period_s < deadline:
+                    schedule(resend=True)
+                else:
+                    on_done()
+
+            try:
+                self.session.get(
+                    key,
+                    zenoh.handlers.Callback(reply, done),
+                    timeout=max(0.05, deadline - time.monotonic()),
+                    **options,
+                )
+            except zenoh.ZError:  # the session closed under us: the run is ending
+                on_done()
+
+        def schedule(resend: bool = False) -> None:
+            wait_s = pacer.delay()
+            if wait_s <= 0 and not resend:  # a resend comes from a Zenoh callback: never query from one
+                attempt()
+                return
+            timer = threading.Timer(max(0.0, wait_s), attempt)
+            timer.daemon = True
+            timer.start()
+
+        schedule()
 
     def stop_acknowledged(self, timeout_s: float | None = None) -> StopReceipt | None:
         """The last stop's receipt once its reply came or its query ended (at most ``timeout_s``,
@@ -464,14 +538,15 @@ class ZenohRobotClient:
     def _query(self, key: str, payload: str | bytes, on_reply: Any = None) -> threading.Event:
         """A stop or cancel: sent at once, its end (reply or timeout) awaited at close."""
         done = threading.Event()
-        self.session.get(
+        self._paced_get(
             key,
-            zenoh.handlers.Callback(on_reply or (lambda _reply: None), done.set),
+            on_reply or (lambda _reply: None),
+            done.set,
+            self.request_timeout_s,
             payload=payload,
             attachment=self._attachment,
             priority=OWNER_PRIORITY,
             express=True,
-            timeout=self.request_timeout_s,
         )
         self._flush.append(done)
         return done

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import zenoh
@@ -117,6 +117,21 @@ class ZenohSettings(_Strict):
         2.0, gt=0, le=MAX_LEASE_S, description="Time to wait for a robot to accept a command, seconds."
     )
     state_rate_hz: float = Field(10.0, gt=0, le=1000.0, description="Agents' state publication rate, Hz.")
+    session_query_rate_hz: float = Field(
+        20.0,
+        gt=0,
+        le=10000.0,
+        description="Queries a second the router admits from one session to one robot (claim, commands, "
+        "cancels, info); closer ones it answers at once with no reply. Spotter's clients pace "
+        "themselves below it. Bounds what any flood can make an agent read.",
+    )
+    max_sessions: int = Field(
+        64,
+        ge=2,
+        le=100000,
+        description="Sessions the router admits at once (agents, runs, viewers, the world); with "
+        "session_query_rate_hz it bounds the queries all strangers together can send one robot.",
+    )
     auth: AuthSettings | None = None
     access_control: bool = Field(
         False,
@@ -196,10 +211,39 @@ def size_filters(prefix: str) -> list[dict]:
     ]
 
 
-def router_config(settings: ZenohSettings) -> zenoh.Config:
-    """Config of the site's router session (`spotter router`)."""
+QUERIED_KINDS = ("claim", "cmd/*", "goal/**", "info")  # what a robot's agent serves
+
+
+def query_caps(prefix: str, robots: Iterable[str], rate_hz: float) -> list[dict]:
+    """Zenoh ``downsampling`` rules: each session's queries of each kind (claim, commands,
+    goal cancels and results, info) to each robot, at most ``rate_hz``.
+
+    Zenoh keeps a downsampler per transport (session) and per rule, on the router's ingress, so
+    this caps every session separately, before routing and before any agent reads a byte: a
+    flood from one session reaches an agent at ``4 rate_hz`` at most, whatever its priority or
+    queries in flight. One rule per robot and kind, so a run's claim renewals, commands and
+    cancels, or its two robots, never share one budget. (A wildcard query such as
+    ``P/*/cmd/x`` counts against one rule only, so it adds at most ``rate_hz`` per robot.)
+    """
+    rules = [
+        {"key_expr": f"{prefix}/{robot}/{kind}", "freq": rate_hz}
+        for robot in sorted(robots)
+        for kind in QUERIED_KINDS
+    ]
+    if not rules:
+        return []
+    return [{"id": "query-rate", "flows": ["ingress"], "messages": ["query"], "rules": rules}]
+
+
+def router_config(settings: ZenohSettings, robots: Iterable[str] = ()) -> zenoh.Config:
+    """Config of the site's router session (`spotter router`); ``robots``: the site's robot names,
+    whose queries are capped per session (:func:`query_caps`)."""
     conf = _base("router", settings)
     conf.insert_json5("listen/endpoints", json.dumps([_locator(settings)]))
+    conf.insert_json5("transport/unicast/max_sessions", str(settings.max_sessions))
+    caps = query_caps(settings.prefix, robots, settings.session_query_rate_hz)
+    if caps:
+        conf.insert_json5("downsampling", json.dumps(caps))
     if settings.auth is not None:
         conf.insert_json5(
             "transport/auth/usrpwd/dictionary_file", json.dumps(str(settings.auth.dictionary_file))

@@ -71,6 +71,7 @@ class ZenohFleet:
                 name=name,
                 request_timeout_s=settings.request_timeout_s,
                 command_timeouts_s=dict(command_timeouts_s or {}),
+                query_rate_hz=settings.session_query_rate_hz,
                 run_id=self.run_id,
                 secret=self.secret,
             )

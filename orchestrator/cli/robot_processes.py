@@ -15,7 +15,7 @@ def serve_router(args: argparse.Namespace) -> int:
     from drivers.agent.process import serve_router as serve
 
     site = load_site(args.site)
-    return serve(site.zenoh, site_name=site.name, site_path=str(args.site))
+    return serve(site.zenoh, site_name=site.name, site_path=str(args.site), robots=list(site.robots))
 
 
 def serve_world(args: argparse.Namespace) -> int:

@@ -76,6 +76,7 @@ class SimMonitor:
             obstacles=obstacles,
             footprint_radius_m=footprint_radius_m,
         )
+        self._drawn = {o.name for o in scene.objects}
         self.camera = SimCamera(scene, self._snapshot, noise=True, seed=seed)
         # The camera is fixed on the base and the floor is flat: the table plane is the same in
         # the camera frame at every pose.
@@ -98,11 +99,13 @@ class SimMonitor:
 
     def _snapshot(self):
         snap = self.world.snapshot()
-        # Held objects are not drawn: the gripper and robot bodies are not rendered either.
+        # Held objects are not drawn: the gripper and robot bodies are not rendered either. Nor
+        # are objects outside this monitor's scene: a world may hold several labs (cells) and give
+        # each agent its own cell's scene (benchmarks/load_suite.py, sim-pairs).
         states = [
             ObjectState(name=o.name, x_m=o.x_m, y_m=o.y_m, z_m=o.z_m, yaw_rad=o.yaw_rad, held_by=o.held_by)
             for o in snap.objects
-            if o.held_by is None
+            if o.held_by is None and o.name in self._drawn
         ]
         return states, camera_in_world(self.base.true_pose(), self.camera_to_base), time.time()
 

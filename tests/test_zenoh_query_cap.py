@@ -32,12 +32,13 @@ def test_a_flooding_session_reaches_a_robot_no_faster_than_the_routers_cap(tmp_p
             zenoh.open(client_config(z, connect_timeout_s=10.0)) as flooder,
         ):
             read = []
-            queryable = robot.declare_queryable(f"{z.prefix}/monitor/cmd/*", lambda q: read.append(q.key_expr))
+            key = f"{z.prefix}/monitor/cmd/*"
+            queryable = robot.declare_queryable(key, lambda q: read.append(q.key_expr))
             time.sleep(0.5)  # the router learns the queryable
             ended = threading.Semaphore(0)
             sent = 300
             t0 = time.monotonic()
-            for k in range(sent):  # as fast as Python sends, all in flight at once, at a high priority
+            for _ in range(sent):  # as fast as Python sends, all in flight at once, at a high priority
                 flooder.get(
                     f"{z.prefix}/monitor/cmd/detect",
                     zenoh.handlers.Callback(lambda _r: None, ended.release),
@@ -72,7 +73,9 @@ def test_the_owners_back_to_back_commands_to_one_robot_are_all_accepted_under_th
             deadline = time.monotonic() + 20.0
             while not all(g.state().done for g in goals) and time.monotonic() < deadline:
                 time.sleep(0.02)
-            assert [g.state() for g in goals] == [CommandState.SUCCEEDED] * 4, [g.result().reason for g in goals]
+            assert [g.state() for g in goals] == [CommandState.SUCCEEDED] * 4, [
+                g.result().reason for g in goals
+            ]
             owner.close()
     finally:
         agent.close()

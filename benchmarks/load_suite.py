@@ -1,14 +1,18 @@
 """Many runs, many robots, one router (issue 22): floods, limits, claim races, frozen agents,
-N concurrent pick-and-place runs on N pairs, and `run --sim` starts under load.
+N concurrent pick-and-place runs on N pairs (stub agents, and the simulated world), and
+`run --sim` starts under load.
 
-Run: python benchmarks/load_suite.py [--only flood,limits,claims,freeze,pairs,starts]
-                                      [--pairs 10] [--claim-trials 30] [--claim-attempts 6]
-                                      [--starts 20] [--burners 8] [--quick]
+Run: python benchmarks/load_suite.py [--only flood,limits,claims,freeze,pairs,sim-pairs,starts]
+                                      [--pairs 10] [--sim-samples 200] [--claim-trials 30]
+                                      [--claim-attempts 6] [--starts 20] [--burners 8]
+                                      [--flood-cap on|off|both] [--pin-flooders CPU] [--quick]
 
-Every process is real (router, stub agents and `spotter run` as processes, the owner and the
+Every process is real (router, agents and `spotter run` as processes, the owner and the
 forgers as Zenoh sessions of their own), on a free loopback port and a key prefix of its own;
 nothing outlives the suite. Baselines are measured in the same run (owner latency without a
-flood). The machine may be shared: the load average is printed beside the figures.
+flood, and beside busy loops that take the CPU without any traffic; the flood with the router's
+cap off, then on). The machine may be shared: the load average is printed beside the figures.
+`sim-pairs` is not in the default set (about 10 minutes on 2 cores).
 """
 
 from __future__ import annotations
@@ -47,6 +51,10 @@ import sys, threading, time, zenoh
 from drivers.zenoh.config import client_config
 from orchestrator.sites.site import load_site
 site, run, prio, duration_s, inflight, sessions = sys.argv[1:7]
+if prio == "burn":  # the control: as busy, with no Zenoh traffic at all
+    print("flooding", flush=True)
+    while True:
+        pass
 z = load_site(site).zenoh
 prio = zenoh.Priority.INTERACTIVE_HIGH if prio == "high" else zenoh.Priority.DATA
 ss = [zenoh.open(client_config(z, connect_timeout_s=10.0)) for _ in range(int(sessions))]
@@ -193,8 +201,10 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-# (flooders' priority, queries in flight, Zenoh sessions per flooder process)
+# (flooders' priority, queries in flight, Zenoh sessions per flooder process); "burn": busy loops
+# instead of flooders, the same CPU taken with no traffic (what the CPU alone costs the owner)
 FLOOD_CASES = (
+    ("burn", "-", 0),
     ("default", "bounded", 1),
     ("high", "bounded", 1),
     ("high", "unbounded", 1),
@@ -286,9 +296,14 @@ def bench_flood(
                     f.close()
                 lines = agent.text().count("refused") - lines_before
                 out[(prio, inflight, sessions)] = (len(lat), lost, lines, read_hz)
+                what = (
+                    f"{flooders} busy loops, no traffic (control)"
+                    if prio == "burn"
+                    else f"flood at {'Zenoh default' if prio == 'default' else 'the owner'}'s priority, "
+                    f"{inflight} queries in flight, {sessions} session(s) each"
+                )
                 print(
-                    f"  owner acceptance, flood at {'Zenoh default' if prio == 'default' else 'the owner'}'s "
-                    f"priority, {inflight} queries in flight, {sessions} session(s) each: {_pcts(lat)}, "
+                    f"  owner acceptance, {what}: {_pcts(lat)}, "
                     f"lost {lost}; strangers sent {sum(sent) / dur:.0f} queries/s, the agent read "
                     f"{read_hz:.0f}/s (refusal log lines {lines} over {dur:.0f} s); CPU cores used: "
                     + ", ".join(f"{k} {v:.2f}" for k, v in share.items())
@@ -780,7 +795,7 @@ def bench_starts(tmp: Path, n: int, burners: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", default="flood,limits,claims,freeze,pairs,starts")
+    ap.add_argument("--only", default="flood,limits,claims,freeze,pairs,starts", help="also: sim-pairs")
     ap.add_argument("--pairs", type=int, default=10)
     ap.add_argument("--sim-samples", type=int, default=200, help="sim-pairs: n_samples per view in each tree")
     ap.add_argument("--claim-trials", type=int, default=30)

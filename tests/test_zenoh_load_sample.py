@@ -21,8 +21,8 @@ def test_a_resumed_agent_replaced_meanwhile_steps_down_and_one_agent_serves(tmp_
 def test_under_a_flood_every_owner_command_is_accepted_and_refusals_are_logged_boundedly(tmp_path):
     flooders = 2
     # Flooders that bound their queries in flight (as Zenoh clients do): at Zenoh's default
-    # priority, and at the owner's. An unbounded flood at the owner's priority is not covered
-    # (see docs/protocol.md, Owner first).
+    # priority, and at the owner's. An unbounded flood takes this machine's CPU from the router
+    # (docs/protocol.md, Owner first); what the router caps is checked in test_zenoh_query_cap.py.
     cases = (("default", "bounded", 1), ("high", "bounded", 1))
     out = bench_flood(tmp_path, flooders, 40, cases)
     assert set(out) == set(cases)

@@ -613,10 +613,10 @@ def cells_scene(pairs: int) -> dict:
     return out
 
 
-def _cells_site(tmp: Path, pairs: int, scene: dict) -> Path:
+def _cells_site(tmp: Path, pairs: int, scene: dict, lease_s: float) -> Path:
     """A site of ``pairs`` monitor/manipulator pairs at their cells' start poses, with each cell's
-    spots (``Ai``, ``Bi``) and the scene's tables as obstacles."""
-    path = _site(tmp, pairs)
+    spots (``Ai``, ``Bi``), the scene's tables as obstacles and a transport lease of ``lease_s``."""
+    path = _site(tmp, pairs, extra=json.dumps({"lease_s": lease_s}))
     site = yaml.safe_load(path.read_text())
     spots = site["placement_spots"]
     site["placement_spots"] = {
@@ -635,7 +635,7 @@ def _cells_site(tmp: Path, pairs: int, scene: dict) -> Path:
 
 
 def bench_sim_pairs(
-    tmp: Path, pairs: int, n_samples: int, time_scale: float = 10.0
+    tmp: Path, pairs: int, n_samples: int, time_scale: float = 10.0, lease_s: float = 1.0
 ) -> tuple[int, float, float]:
     """``pairs`` concurrent cooperative_pick_place runs on ``pairs`` simulated pairs: one router,
     one simulated world (:func:`cells_scene`), one agent process per pair (`agent --sim`: rendered
@@ -659,7 +659,7 @@ def bench_sim_pairs(
         }
         cell_paths.append(tmp / f"cells-scene-{i}.yaml")
         cell_paths[-1].write_text(yaml.dump(cell, Dumper=_NoAliases, sort_keys=False))
-    site = _cells_site(tmp, pairs, scene)
+    site = _cells_site(tmp, pairs, scene, lease_s)
     common = ["--site", str(site), "--seed", "0", "--time-scale", str(time_scale)]
     procs = [Proc(["router", "--site", str(site)], tmp / "simpairs-router.log")]
     peaks: dict[str, float] = {}
@@ -736,8 +736,8 @@ def bench_sim_pairs(
         }
         print(
             f"sim pairs: {pairs} concurrent cooperative_pick_place runs on {pairs} simulated pairs (one "
-            f"router, "
-            f"one world, n_samples {n_samples} per view): {ok}/{pairs} succeeded in {took:.0f} s; peak RSS "
+            f"router, one world, n_samples {n_samples} per view, lease {lease_s:g} s): {ok}/{pairs} "
+            f"succeeded in {took:.0f} s; peak RSS "
             f"of all {len(peaks)} processes together {total:.0f} MB (largest: "
             + ", ".join(f"{k} {v:.0f} MB" for k, v in by_kind.items())
             + f"); 1-min load average {min(loads, default=0):.1f}-{max(loads, default=0):.1f} during the runs"
@@ -798,6 +798,12 @@ def main() -> None:
     ap.add_argument("--only", default="flood,limits,claims,freeze,pairs,starts", help="also: sim-pairs")
     ap.add_argument("--pairs", type=int, default=10)
     ap.add_argument("--sim-samples", type=int, default=200, help="sim-pairs: n_samples per view in each tree")
+    ap.add_argument(
+        "--sim-lease", type=float, default=1.0, help="sim-pairs: the site's zenoh.lease_s, seconds"
+    )
+    ap.add_argument(
+        "--log-dir", type=Path, default=None, help="keep every process's log here (default: a temp dir)"
+    )
     ap.add_argument("--claim-trials", type=int, default=30)
     ap.add_argument("--claim-attempts", type=int, default=CLAIM_ATTEMPTS, help="1: canonical order alone")
     ap.add_argument("--freeze-trials", type=int, default=3)
@@ -824,6 +830,9 @@ def main() -> None:
         a.pairs, a.claim_trials, a.freeze_trials, a.owner_commands, a.starts = 2, 5, 1, 50, 1
     with tempfile.TemporaryDirectory(prefix="spotter-load-") as d:
         tmp = Path(d)
+        if a.log_dir is not None:
+            a.log_dir.mkdir(parents=True, exist_ok=True)
+            tmp = a.log_dir
         only = set(a.only.split(","))
         if "flood" in only:
             for capped in {"on": (True,), "off": (False,), "both": (False, True)}[a.flood_cap]:
@@ -837,7 +846,7 @@ def main() -> None:
         if "pairs" in only:
             bench_pairs(tmp, a.pairs)
         if "sim-pairs" in only:
-            bench_sim_pairs(tmp, a.pairs, a.sim_samples)
+            bench_sim_pairs(tmp, a.pairs, a.sim_samples, lease_s=a.sim_lease)
         if "starts" in only:
             bench_starts(tmp, a.starts, a.burners)
 

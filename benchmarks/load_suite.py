@@ -613,7 +613,7 @@ def cells_scene(pairs: int) -> dict:
     return out
 
 
-def _cells_site(tmp: Path, pairs: int, scene: dict, lease_s: float) -> Path:
+def _cells_site(tmp: Path, pairs: int, scene: dict, lease_s: float, timeouts_s: dict[str, float]) -> Path:
     """A site of ``pairs`` monitor/manipulator pairs at their cells' start poses, with each cell's
     spots (``Ai``, ``Bi``), the scene's tables as obstacles and a transport lease of ``lease_s``."""
     path = _site(tmp, pairs, extra=json.dumps({"lease_s": lease_s}))
@@ -626,6 +626,7 @@ def _cells_site(tmp: Path, pairs: int, scene: dict, lease_s: float) -> Path:
     }
     for name, pose in scene["robots"].items():
         site["robots"][name]["start_pose"] = pose
+    site["command_timeouts_s"] = {**site.get("command_timeouts_s", {}), **timeouts_s}
     site["obstacles"] = [
         {k: t[k] for k in ("name", "x_m", "y_m", "length_m", "width_m", "yaw_rad") if k in t}
         for t in scene["tables"]
@@ -635,10 +636,15 @@ def _cells_site(tmp: Path, pairs: int, scene: dict, lease_s: float) -> Path:
 
 
 def bench_sim_pairs(
-    tmp: Path, pairs: int, n_samples: int, time_scale: float = 10.0, lease_s: float = 1.0
+    tmp: Path,
+    pairs: int,
+    n_samples: int,
+    time_scale: float = 10.0,
+    lease_s: float = 1.0,
+    timeouts_s: dict[str, float] | None = None,
 ) -> tuple[int, float, float]:
     """``pairs`` concurrent cooperative_pick_place runs on ``pairs`` simulated pairs: one router,
-    one simulated world (:func:`cells_scene`), one agent process per pair (`agent --sim`: rendered
+    one simulated world (:func:`cells_scene`), one agent process per robot (`agent --sim`: rendered
     frames through the perception pipeline), each tree's ``n_samples`` per view set to
     ``n_samples``. Returns (runs succeeded, wall time s, peak RSS of all processes together MB)."""
     scene = cells_scene(pairs)
@@ -659,7 +665,7 @@ def bench_sim_pairs(
         }
         cell_paths.append(tmp / f"cells-scene-{i}.yaml")
         cell_paths[-1].write_text(yaml.dump(cell, Dumper=_NoAliases, sort_keys=False))
-    site = _cells_site(tmp, pairs, scene, lease_s)
+    site = _cells_site(tmp, pairs, scene, lease_s, timeouts_s or {})
     common = ["--site", str(site), "--seed", "0", "--time-scale", str(time_scale)]
     procs = [Proc(["router", "--site", str(site)], tmp / "simpairs-router.log")]
     peaks: dict[str, float] = {}
@@ -677,18 +683,21 @@ def bench_sim_pairs(
         procs.append(world)
         world.wait_for("spotter sim-world: serving", 300)
         t_start = time.monotonic()
+        # One agent process per robot, as `run --sim` starts them (and as robots have a computer
+        # each): a manipulator's serial links are not starved by its monitor's rendering.
         agents = [
             Proc(
-                ["agent", f"monitor{i}", f"manipulator{i}", "--sim", *common, "--scene", str(cell_paths[i])],
-                tmp / f"simpairs-agent{i}.log",
+                ["agent", f"{role}{i}", "--sim", *common, "--scene", str(cell_paths[i])],
+                tmp / f"simpairs-agent-{role}{i}.log",
             )
             for i in range(pairs)
+            for role in ("monitor", "manipulator")
         ]
         procs += agents
         for a in agents:
             a.wait_for("spotter agent: serving", 600)
         print(
-            f"sim pairs: {pairs} agents serving after {time.monotonic() - t_start:.0f} s; {_load()}",
+            f"sim pairs: {len(agents)} agents serving after {time.monotonic() - t_start:.0f} s; {_load()}",
             flush=True,
         )
         xml = (REPO / "trees" / "cooperative_pick_place.xml").read_text()
@@ -736,7 +745,8 @@ def bench_sim_pairs(
         }
         print(
             f"sim pairs: {pairs} concurrent cooperative_pick_place runs on {pairs} simulated pairs (one "
-            f"router, one world, n_samples {n_samples} per view, lease {lease_s:g} s): {ok}/{pairs} "
+            f"router, one world, n_samples {n_samples} per view, lease {lease_s:g} s, command timeouts "
+            f"{timeouts_s or 'default'}): {ok}/{pairs} "
             f"succeeded in {took:.0f} s; peak RSS "
             f"of all {len(peaks)} processes together {total:.0f} MB (largest: "
             + ", ".join(f"{k} {v:.0f} MB" for k, v in by_kind.items())
@@ -802,6 +812,13 @@ def main() -> None:
         "--sim-lease", type=float, default=1.0, help="sim-pairs: the site's zenoh.lease_s, seconds"
     )
     ap.add_argument(
+        "--sim-timeout",
+        action="append",
+        default=[],
+        metavar="COMMAND=S",
+        help="sim-pairs: a site command timeout, e.g. observe_spot=600 (10 monitors rendering on 2 cores)",
+    )
+    ap.add_argument(
         "--log-dir", type=Path, default=None, help="keep every process's log here (default: a temp dir)"
     )
     ap.add_argument("--claim-trials", type=int, default=30)
@@ -846,7 +863,8 @@ def main() -> None:
         if "pairs" in only:
             bench_pairs(tmp, a.pairs)
         if "sim-pairs" in only:
-            bench_sim_pairs(tmp, a.pairs, a.sim_samples, lease_s=a.sim_lease)
+            timeouts = {k: float(v) for k, v in (t.split("=") for t in a.sim_timeout)}
+            bench_sim_pairs(tmp, a.pairs, a.sim_samples, lease_s=a.sim_lease, timeouts_s=timeouts)
         if "starts" in only:
             bench_starts(tmp, a.starts, a.burners)
 

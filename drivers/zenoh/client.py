@@ -484,7 +484,7 @@ class ZenohRobotClient:
     def _paced_get(self, key: str, on_reply: Any, on_done: Any, timeout_s: float, **options: Any) -> None:
         """Send a query in this robot's next free slot (:class:`Pacer`), without blocking. A query
         that ended with no reply at all before its deadline was dropped by the router's rate cap
-        (an agent answers every query it reads, and Zenoh's timeout is an error reply): it is
+        (an agent answers every query of its owner, and Zenoh's timeout is an error reply): it is
         sent again in the next slot, until the deadline. ``on_done`` is called once, at the end."""
         deadline = time.monotonic() + timeout_s
         pacer = self._pacers[key[len(self.keys.root) + 1 :].split("/")[0]]

@@ -38,6 +38,7 @@ def test_a_sim_run_summary_names_the_view_the_spot_and_the_error_against_the_tru
         ],
         "chosen_viewpoint": {"alpha_deg": 70.0, "d_optimality": 2.4e6, "threshold_met": True},
         "placement": {"spot": "B"},
+        "placed_at_m": [1.2, 0.8, 0.25],
         "verified": True,
         "verification": {"error_m": 0.004},
         "ground_truth": {
@@ -53,6 +54,14 @@ def test_a_sim_run_summary_names_the_view_the_spot_and_the_error_against_the_tru
         "2 view(s) measured, 1 rejected; chose 70.0°, D = 2.4e+06 cm^-6",
         "placed on spot B, verified 0.4 cm from it",
         "estimate vs truth: centre 0.3 cm off (horizontal), size +1 / -2 / +0 mm (l / w / h), yaw -2.0°",
+    ]
+
+
+def test_a_run_that_chose_a_spot_but_failed_to_place_does_not_say_it_placed():
+    report = {"outcome": "FAILURE", "failure_reason": "place failed", "placement": {"spot": "B4"}}
+    assert summary_lines(report) == [
+        "FAILURE: place failed",
+        "chose spot B4; the object was not placed",
     ]
 
 

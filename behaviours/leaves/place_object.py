@@ -65,5 +65,6 @@ class PlaceObject(RobotLeaf):
                 target = frames.transform_point(self.spot, T_Ga, f"{self.get_input('robot')}/base")
                 return Send(Phase.PLACING, self.driver.place(PlaceCommand(target=target)))
             case Phase.PLACING:
+                self.context.report.set("placed_at_m", [self.spot.x_m, self.spot.y_m, self.spot.z_m])
                 return self.succeed(f"placed at ({self.spot.x_m:.3f}, {self.spot.y_m:.3f}) m")
         raise AssertionError(f"unknown phase {phase}")

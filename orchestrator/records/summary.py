@@ -65,7 +65,9 @@ def summary_lines(report: dict) -> list[str]:
     if views:
         lines.append(views)
     placement = report.get("placement") or {}
-    if placement.get("spot"):
+    if placement.get("spot") and report.get("placed_at_m") is None:
+        lines.append(f"chose spot {placement['spot']}; the object was not placed")
+    elif placement.get("spot"):
         line = f"placed on spot {placement['spot']}"
         verification = report.get("verification") or {}
         if verification.get("error_m") is not None:

@@ -92,7 +92,10 @@ def test_unknown_port_lists_the_leafs_ports(tmp_path, capsys):
     )
     code, err = _validate(capsys, path)
     assert code == 2
-    assert "<DetectTarget> has no port 'colour' (ports: robot, label, min_score, target)" in err
+    assert (
+        "<DetectTarget> has no port 'colour' (ports: robot, label, min_score, spot_clearance_m, target)"
+        in err
+    )
 
 
 def test_unknown_robot_names_the_sites_robots(tmp_path, capsys):

@@ -125,18 +125,25 @@ def test_the_page_shows_the_tree_statuses_change_and_the_d_plot_gain_points(lab,
     page.close()
 
 
+@pytest.fixture
+def lab_agents(lab):
+    """Stub agents serving the lab's two robots for one test, with slow moves; gone after it, so the
+    next test's agents are not refused as a second agent for the same robot."""
+    agents = start_agent(
+        lab["tmp"], lab["site"], "monitor", "manipulator", extra=("--stub-move-polls", "400")
+    )
+    agents.wait_for("spotter agent: serving", timeout_s=120)
+    yield agents
+    agents.close()
+
+
 def _cards(page):
     return page.evaluate(
         "[...document.querySelectorAll('.robot')].map(c => ({name: c.dataset.robot, text: c.textContent}))"
     )
 
 
-def test_an_operators_stop_stops_both_robots_and_the_record_names_the_operator(lab):
-    agents = start_agent(
-        lab["tmp"], lab["site"], "monitor", "manipulator", extra=("--stub-move-polls", "400")
-    )
-    lab["procs"].append(agents)
-    agents.wait_for("spotter agent: serving", timeout_s=120)
+def test_an_operators_stop_stops_both_robots_and_the_record_names_the_operator(lab, lab_agents):
     page = open_page(lab, "operator")
     run, rec = start_run(lab, "zenoh-run", "--rate", "20")
     live_run_id(page)
@@ -160,12 +167,8 @@ def test_an_operators_stop_stops_both_robots_and_the_record_names_the_operator(l
     page.close()
 
 
-def test_a_robot_that_goes_away_mid_goal_shows_gone_without_its_stale_goal(lab):
-    agents = start_agent(
-        lab["tmp"], lab["site"], "monitor", "manipulator", extra=("--stub-move-polls", "400")
-    )
-    lab["procs"].append(agents)
-    agents.wait_for("spotter agent: serving", timeout_s=120)
+def test_a_robot_that_goes_away_mid_goal_shows_gone_without_its_stale_goal(lab, lab_agents):
+    agents = lab_agents
     page = open_page(lab, "viewer")
     run, _ = start_run(lab, "gone-run", "--rate", "20")
     live_run_id(page)

@@ -221,13 +221,16 @@ def bench_flood(
     *,
     capped: bool = True,
     pin_cpu: int | None = None,
+    flooder_nice: int | None = None,
 ) -> dict[tuple[str, str, int], tuple[int, int, int, float]]:
     """Owner command latency while ``flooders`` processes flood the monitor's cmd/detect.
 
     ``capped``: the router's per-session query cap on (the site's default) or off;
     ``pin_cpu``: run the flooders on that CPU only (strangers elsewhere, one core's worth of
-    sending), else anywhere. Returns case -> (owner commands accepted, lost, agent refusal log
-    lines, stranger queries the agent read a second).
+    sending), else anywhere; ``flooder_nice``: run them at that nice level (the robots' software
+    given CPU priority over other code on the computer, as a site's service manager can).
+    Returns case -> (owner commands accepted, lost, agent refusal log lines, stranger queries
+    the agent read a second).
     """
     out: dict[tuple[str, str, int], tuple[int, int, int, float]] = {}
     site = _site(tmp, extra="" if capped else NO_CAP)
@@ -248,6 +251,7 @@ def bench_flood(
                 else "router caps OFF"
             )
             where = f"pinned to CPU {pin_cpu}" if pin_cpu is not None else "on any CPU"
+            where += f", at nice {flooder_nice}" if flooder_nice is not None else ""
             print(
                 f"flood: {flooders} stranger processes {where} flooding cmd/detect on one stub agent; {cap}"
             )
@@ -256,6 +260,7 @@ def bench_flood(
             for prio, inflight, sessions in cases:
                 lines_before = agent.text().count("refused")
                 pin = ["taskset", "-c", str(pin_cpu)] if pin_cpu is not None else []
+                pin += ["nice", "-n", str(flooder_nice)] if flooder_nice is not None else []
                 fl = [
                     Proc(
                         [
@@ -839,6 +844,13 @@ def main() -> None:
         metavar="CPU",
         help="run the flooders on this CPU only (strangers with one core's worth of sending)",
     )
+    ap.add_argument(
+        "--flooder-nice",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run the flooders at this nice level (the robots' software with CPU priority over them)",
+    )
     ap.add_argument("--starts", type=int, default=20)
     ap.add_argument("--burners", type=int, default=8)
     ap.add_argument("--quick", action="store_true", help="small counts, for a look while developing")
@@ -853,7 +865,14 @@ def main() -> None:
         only = set(a.only.split(","))
         if "flood" in only:
             for capped in {"on": (True,), "off": (False,), "both": (False, True)}[a.flood_cap]:
-                bench_flood(tmp, a.flooders, a.owner_commands, capped=capped, pin_cpu=a.pin_flooders)
+                bench_flood(
+                    tmp,
+                    a.flooders,
+                    a.owner_commands,
+                    capped=capped,
+                    pin_cpu=a.pin_flooders,
+                    flooder_nice=a.flooder_nice,
+                )
         if "limits" in only:
             bench_limits(tmp)
         if "claims" in only:

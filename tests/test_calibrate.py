@@ -11,6 +11,7 @@ from orchestrator.runs.calibrate import (
     suggest_tail_kappa,
     suggest_threshold,
     table,
+    threshold_in_shape_units,
     uncalibrated_tails_warning,
 )
 
@@ -104,3 +105,23 @@ def test_a_cylinders_views_are_mapped_to_cm6_before_the_threshold_is_suggested()
     views = [cylinder(0, 1e4, 8e3), cylinder(30, 4e5, 3e5), cylinder(60, 2e4, 1.5e4)]
     threshold, _ = suggest_threshold(views)
     assert threshold == pytest.approx(((2e4) ** 1.5 * (3e5) ** 1.5) ** 0.5)
+
+
+def test_the_table_states_each_views_d_in_its_shapes_unit_and_the_threshold_mapped_to_it():
+    # The bottle's D is over (diameter, height): cm^-4 in the table, with the cm^-6 it stands for.
+    stats = ViewStatistics(
+        d_optimality=1e4,
+        log10_d=4.0,
+        ci95=(8e3, 1.2e4),
+        decision_details={"parameters": ["diameter", "height"], "primitive": "cylinder"},
+    )
+    views = [ViewRecord(alpha_deg=0, bearing_rad=0.0, n_samples=300, decision="below", stats=stats)]
+    header, row = table(views).splitlines()
+    assert "cm^-6" not in header.split("as")[0]  # the D column has no unit of its own
+    assert row.split()[2:4] == ["1e+04", "cm^-4"] and row.split()[-1] == "1e+06"
+    assert threshold_in_shape_units(views, 1e6) == (
+        "the cylinder's D is over its 2 parameters (diameter, height), in cm^-4: "
+        "a sweep compares its views with 1e+06^(2/3) = 1e+04 cm^-4"
+    )
+    box = ViewRecord(alpha_deg=0, bearing_rad=0.0, n_samples=300, decision="below", stats=_view(0, 1e6, 9e5).stats)
+    assert threshold_in_shape_units([box], 1e6) == "" and table([box]).splitlines()[1].split()[3] == "cm^-6"

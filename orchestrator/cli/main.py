@@ -615,6 +615,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         suggest_tail_kappa,
         suggest_threshold,
         table,
+        threshold_in_shape_units,
         tree_policy,
         write_calibration_tree,
     )
@@ -663,7 +664,9 @@ def _calibrate(args: argparse.Namespace) -> int:
     print(f"D measured with the policy of {policy_source}: {measured}")
     print(table(views))
     kappa = suggest_tail_kappa(views)
-    print(f"suggested threshold: D = {threshold:.3g} cm^-6 ({why})")
+    print(f"suggested threshold: D = {threshold:.3g} cm^-6 ({why}; each view's D as cm^-6)")
+    if shaped := threshold_in_shape_units(views, threshold):
+        print(f"  {shaped}")
     print(
         f"tail kappa: {kappa:.3g} (elliptical kurtosis of the estimates, 0 = Gaussian; "
         "the sequential rule's looks are too short to measure it)"

@@ -237,9 +237,19 @@ def judged_against(report: dict, threshold: float) -> dict:
     return {**report, "viewpoints": views, "view_search": search}
 
 
+def d_unit(view: ViewRecord) -> str:
+    """The unit of ``view``'s D: cm^-2k for a shape of k parameters (a box's three edges:
+    cm^-6, the paper's; a cylinder's diameter and height: cm^-4)."""
+    return f"cm^-{round(6 / view.cm6_exponent)}"
+
+
 def table(views: list[ViewRecord]) -> str:
-    """The evaluation as printed lines."""
-    lines = [f"{'alpha deg':>9s} {'n':>5s} {'D cm^-6':>11s} {'95% interval':>25s} {'log10 D':>8s}"]
+    """The evaluation as printed lines: D in the unit of the shape's own parameters, and the
+    same spread stated for the paper's three (what the site's d_threshold_cm6 compares with)."""
+    lines = [
+        f"{'alpha deg':>9s} {'n':>5s} {'D':>11s} {'unit':>6s} {'95% interval':>25s} {'log10 D':>8s} "
+        f"{'as cm^-6':>11s}"
+    ]
     for v in views:
         if v.degenerate:
             lines.append(f"{v.alpha_deg:9.1f} {v.n_samples:5d} degenerate: {v.reason}")
@@ -247,10 +257,28 @@ def table(views: list[ViewRecord]) -> str:
         lo, hi = v.stats.ci95
         interval = f"[{lo:.3g}, {hi:.3g}]"
         lines.append(
-            f"{v.alpha_deg:9.1f} {v.n_samples:5d} {v.d_optimality:11.4g} {interval:>25s} "
-            f"{v.stats.log10_d:8.2f}"
+            f"{v.alpha_deg:9.1f} {v.n_samples:5d} {v.d_optimality:11.4g} {d_unit(v):>6s} {interval:>25s} "
+            f"{v.stats.log10_d:8.2f} {v.d_three_parameter_equivalent:11.4g}"
         )
     return "\n".join(lines)
+
+
+def threshold_in_shape_units(views: list[ViewRecord], threshold_cm6: float) -> str:
+    """What a threshold stated in cm^-6 (the site's) is for the evaluated shape, as a sentence
+    ('' for a box, whose D is in cm^-6 already). The sweep maps it as
+    :func:`behaviours.viewpoint.optimality.threshold_for` does: T^(k/3), the same geometric-mean
+    spread over k parameters."""
+    shaped = [v for v in views if not v.degenerate and v.cm6_exponent != 1.0]
+    if not shaped:
+        return ""
+    v = shaped[0]
+    k = round(3 / v.cm6_exponent)
+    names = ", ".join((v.stats.decision_details or {}).get("parameters") or ())
+    return (
+        f"the {v.stats.decision_details.get('primitive', 'shape')}'s D is over its {k} parameters ({names}), "
+        f"in {d_unit(v)}: a sweep compares its views with {threshold_cm6:.3g}^({k}/3) = "
+        f"{threshold_cm6 ** (k / 3):.3g} {d_unit(v)}"
+    )
 
 
 class ProgressLines:

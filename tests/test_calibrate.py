@@ -123,5 +123,5 @@ def test_the_table_states_each_views_d_in_its_shapes_unit_and_the_threshold_mapp
         "the cylinder's D is over its 2 parameters (diameter, height), in cm^-4: "
         "a sweep compares its views with 1e+06^(2/3) = 1e+04 cm^-4"
     )
-    box = ViewRecord(alpha_deg=0, bearing_rad=0.0, n_samples=300, decision="below", stats=_view(0, 1e6, 9e5).stats)
+    box = _view(0, 1e6, 9e5)
     assert threshold_in_shape_units([box], 1e6) == "" and table([box]).splitlines()[1].split()[3] == "cm^-6"

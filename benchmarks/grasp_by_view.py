@@ -96,11 +96,12 @@ class Lab:
     arm_mount: Pose
     truth: SimObject
     bearing0_rad: float  # bearing of the monitor's start pose seen from the box (alpha = 0), radians
+    target: str = TARGET  # the scene object looked at and grasped
 
     @classmethod
-    def load(cls, scene_path: Path = SCENE_PATH, site_path: Path = SITE_PATH) -> Lab:
+    def load(cls, scene_path: Path = SCENE_PATH, site_path: Path = SITE_PATH, target: str = TARGET) -> Lab:
         scene, site = load_scene(scene_path), load_site(site_path)
-        truth = build_world(scene).object(TARGET)
+        truth = build_world(scene).object(target)
 
         def start(name: str) -> Pose:
             s = scene.robots.get(name) or site.robots[name].start_pose
@@ -120,6 +121,7 @@ class Lab:
             else Pose(frame_id=f"{MANIPULATOR}/base"),
             truth=truth,
             bearing0_rad=bearing_rad(centre, monitor_start),
+            target=target,
         )
 
     def monitor(
@@ -128,8 +130,10 @@ class Lab:
         seed: int,
         time_scale: float,
         localisation_sigma_m: float = LOCALISATION_SIGMA_M,
+        cuboid_method: str | None = None,
     ) -> SimMonitor:
-        """A fresh simulated monitor at its start pose (render noise and localisation error from ``seed``)."""
+        """A fresh simulated monitor at its start pose (render noise and localisation error from
+        ``seed``), estimating cuboids with ``cuboid_method`` (default: the site's)."""
         p = self.site.robots[MONITOR].perception
         return SimMonitor(
             name=MONITOR,
@@ -138,8 +142,10 @@ class Lab:
             start=self.monitor_start,
             camera_to_base=self.camera_to_base,
             detector=p.detector,
-            cuboid_method=p.cuboid_method,
-            support_height_m=self.scene.support_height_m(self.scene.objects[self.scene.object_index(TARGET)]),
+            cuboid_method=cuboid_method or p.cuboid_method,
+            support_height_m=self.scene.support_height_m(
+                self.scene.objects[self.scene.object_index(self.target)]
+            ),
             time_scale=time_scale,
             localisation_sigma_m=localisation_sigma_m,
             seed=seed,
@@ -211,7 +217,7 @@ def sample_view(lab: Lab, monitor: SimMonitor, alpha_deg: float, policy: ViewPol
     moved = _wait(monitor.driver.move_base(lab.view_pose(alpha_deg)), MOVE_TIMEOUT_S, "monitor move")
     if moved.state is not CommandState.SUCCEEDED:
         return ViewSample(alpha_deg, None, None, 0.0, f"move: {moved.reason}")
-    handle = monitor.driver.collect_shape_samples(TARGET, policy.n_samples)
+    handle = monitor.driver.collect_shape_samples(lab.target, policy.n_samples)
     result = _wait(handle, SAMPLE_TIMEOUT_S, "shape sampling")
     if result.state is not CommandState.SUCCEEDED or result.value is None:
         m = re.search(r"(\d+) frames without a cuboid \((\d+)/", result.reason)
@@ -290,7 +296,7 @@ def grasp_from(
         c = np.array([req.closing_axis[0], req.closing_axis[1]])
         c /= np.linalg.norm(c)
         offset = float((np.array([lab.truth.x_m, lab.truth.y_m]) - np.asarray(req.tool_m[:2])) @ c)
-    success = held is not None and held.name == TARGET
+    success = held is not None and held.name == lab.target
     return Grasp(success, "" if success else leaf.feedback_message, offset)
 
 
@@ -532,7 +538,7 @@ def print_report(
     t = lab.truth
     print()
     print(
-        f"Grasp by view: '{TARGET}' "
+        f"Grasp by view: '{lab.target}' "
         f"{t.length_m * CM:.1f} x {t.width_m * CM:.1f} x {t.height_m * CM:.1f} cm at "
         f"({t.x_m:.2f}, {t.y_m:.2f}) m, yaw {math.degrees(t.yaw_rad):.1f} deg; "
         f"camera {RADIUS_M:.1f} m from the box; "

@@ -3,7 +3,9 @@
 Run: ``python -m benchmarks.task_success [--seeds 10] [--scenes paper_lab paper_lab_offset ...]
 [--jobs 2] [--repo PATH]``. Each (scene, seed) is one ``spotter run trees/cooperative_pick_place.xml
 --sim`` as its own process tree (world, agents, orchestrator over Zenoh on loopback), with its own
-router port, its run record under a temporary directory that is removed afterwards. Printed per
+router port, its run record under a temporary directory that is removed afterwards (a failed
+run's record is kept: copied to ``--keep DIR``, by default ``runs/task-success-<time>/``, so its
+cause can be read). Printed per
 scene: runs, successes, the success rate with its Wilson 95 % interval (scipy's ``binomtest``),
 failures grouped by reason, and the wall and simulated time per task. ``--repo`` runs another
 checkout's code (e.g. a copy of ``main``) with this interpreter, for a before/after comparison.
@@ -58,62 +60,84 @@ def reason_class(reason: str | None) -> str:
     return text[:140]
 
 
-def run_one(repo: Path, scene: str, seed: int, timeout_s: float) -> dict:
-    """One simulated task; its outcome, failure reason, wall and simulated time, and the estimate's error."""
+def run_one(repo: Path, scene: str, seed: int, timeout_s: float, keep: Path | None = None) -> dict:
+    """One simulated task; its outcome, failure reason, wall and simulated time, and the estimate's
+    error. A run that did not succeed leaves its record (and its output) in ``keep/<scene>-<seed>/``."""
     tmp = Path(tempfile.mkdtemp(prefix=f"h13-task-{scene}-{seed}-", dir="/tmp"))
+    row: dict = {"scene": scene, "seed": seed, "outcome": "ERROR", "reason": "benchmark error", "wall_s": 0.0}
     try:
-        site = _site(repo, tmp, _free_port(), f"ts{seed}x{abs(hash(scene)) % 10000}")
-        record = tmp / "rec"
-        t0 = time.monotonic()
-        cmd = [sys.executable, "-m", "orchestrator.cli", "run", TREE, "--sim", "--site", str(site)]
-        cmd += ["--scene", str(REPO / "sim_stubs" / "scenes" / f"{scene}.yaml"), "--seed", str(seed)]
-        cmd += ["--record", str(record), "--quiet", "--timeout", str(timeout_s)]
-        cmd += ["--connect-timeout", str(CONNECT_TIMEOUT_S)]
-        try:
-            proc = subprocess.run(cmd, cwd=repo, capture_output=True, text=True, timeout=timeout_s + 60)
-            out = proc.stdout + proc.stderr
-        except subprocess.TimeoutExpired:
-            out = "benchmark timeout"
-        wall = time.monotonic() - t0
-        report_path = record / "report.json"
-        if not report_path.exists():
-            return {
-                "scene": scene,
-                "seed": seed,
-                "outcome": "ERROR",
-                "reason": out.strip()[-200:],
-                "wall_s": wall,
-            }
-        report = json.loads(report_path.read_text())
-        row = {
+        row = _run_one(repo, scene, seed, timeout_s, tmp)
+    finally:
+        if keep is not None and row.get("outcome") != "SUCCESS":
+            kept = keep / f"{scene}-{seed}"
+            if (tmp / "rec").exists():
+                shutil.copytree(tmp / "rec", kept, dirs_exist_ok=True)
+            kept.mkdir(parents=True, exist_ok=True)
+            (kept / "benchmark-output.txt").write_text(row.get("output", ""))
+            row["record"] = str(kept)
+        row.pop("output", None)
+        shutil.rmtree(tmp, ignore_errors=True)
+    return row
+
+
+def _run_one(repo: Path, scene: str, seed: int, timeout_s: float, tmp: Path) -> dict:
+    """The run in ``tmp`` and its row (with the run's output under "output")."""
+    site = _site(repo, tmp, _free_port(), f"ts{seed}x{abs(hash(scene)) % 10000}")
+    record = tmp / "rec"
+    t0 = time.monotonic()
+    cmd = [sys.executable, "-m", "orchestrator.cli", "run", TREE, "--sim", "--site", str(site)]
+    cmd += ["--scene", str(REPO / "sim_stubs" / "scenes" / f"{scene}.yaml"), "--seed", str(seed)]
+    cmd += ["--record", str(record), "--quiet", "--timeout", str(timeout_s)]
+    cmd += ["--connect-timeout", str(CONNECT_TIMEOUT_S)]
+    try:
+        proc = subprocess.run(cmd, cwd=repo, capture_output=True, text=True, timeout=timeout_s + 60)
+        out = proc.stdout + proc.stderr
+    except subprocess.TimeoutExpired:
+        out = "benchmark timeout"
+    wall = time.monotonic() - t0
+    report_path = record / "report.json"
+    if not report_path.exists():
+        return {
             "scene": scene,
             "seed": seed,
-            "outcome": report.get("outcome"),
-            "reason": report.get("failure_reason"),
+            "outcome": "ERROR",
+            "reason": out.strip()[-200:],
             "wall_s": wall,
-            "sim_s": report.get("duration_s") or report.get("elapsed_s"),
+            "output": out,
         }
-        err = (report.get("ground_truth") or {}).get("error")
-        if err:
-            row["centre_error_m"] = err.get("centre_horizontal_m")
-            row["width_error_m"] = err.get("dims_m", [None, None])[1]
-            row["error"] = err
-        est = (report.get("object") or {}).get("global")
-        if est:
-            row["estimate_dims_m"] = est.get("dims_m")
-        # The sweep: how many views it measured, and how far apart their D values lie (the
-        # method is exercised only when views differ and some are rejected).
-        views = [v for v in report.get("viewpoints") or [] if v.get("d_optimality") is not None]
-        row["views"] = len(report.get("viewpoints") or [])
-        positive = [v["d_optimality"] for v in views if v["d_optimality"] > 0]
-        if len(positive) >= 2:
-            row["d_span"] = max(positive) / min(positive)
-        grasp = report.get("grasp") or {}
-        if "straddle_prob" in grasp:
-            row["straddle_prob"] = grasp["straddle_prob"]
-        return row
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    report = json.loads(report_path.read_text())
+    row = {
+        "scene": scene,
+        "seed": seed,
+        "outcome": report.get("outcome"),
+        "reason": report.get("failure_reason"),
+        "wall_s": wall,
+        "sim_s": report.get("duration_s") or report.get("elapsed_s"),
+        "output": out,
+    }
+    err = (report.get("ground_truth") or {}).get("error")
+    if err:
+        row["centre_error_m"] = err.get("centre_horizontal_m")
+        row["width_error_m"] = err.get("dims_m", [None, None])[1]
+        row["error"] = err
+    est = (report.get("object") or {}).get("global")
+    if est:
+        row["estimate_dims_m"] = est.get("dims_m")
+    # The sweep: how many views it measured, and how far apart their D values lie (the
+    # method is exercised only when views differ and some are rejected).
+    views = [v for v in report.get("viewpoints") or [] if v.get("d_optimality") is not None]
+    row["views"] = len(report.get("viewpoints") or [])
+    row["view_d"] = [
+        [v.get("alpha_deg"), v.get("d_optimality"), v.get("d_unit"), v.get("decision"), v.get("refused")]
+        for v in report.get("viewpoints") or []
+    ]
+    positive = [v["d_optimality"] for v in views if v["d_optimality"] > 0]
+    if len(positive) >= 2:
+        row["d_span"] = max(positive) / min(positive)
+    grasp = report.get("grasp") or {}
+    if "straddle_prob" in grasp:
+        row["straddle_prob"] = grasp["straddle_prob"]
+    return row
 
 
 def wilson(k: int, n: int) -> tuple[float, float]:
@@ -172,12 +196,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repo", type=Path, default=REPO, help="checkout whose code runs (default: this one)")
     p.add_argument("--timeout", type=float, default=240.0, help="per-run limit, seconds")
     p.add_argument("--json", type=Path, help="also write the per-run rows here")
+    p.add_argument(
+        "--keep",
+        type=Path,
+        default=REPO / "runs" / f"task-success-{time.strftime('%Y%m%d-%H%M%S')}",
+        help="directory for the records of runs that did not succeed (default: runs/task-success-<time>/)",
+    )
     args = p.parse_args(argv)
     jobs = [(s, k) for s in args.scenes for k in range(args.first_seed, args.first_seed + args.seeds)]
     rows = []
     t0 = time.monotonic()
     with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        futs = [pool.submit(run_one, args.repo.resolve(), s, k, args.timeout) for s, k in jobs]
+        futs = [pool.submit(run_one, args.repo.resolve(), s, k, args.timeout, args.keep) for s, k in jobs]
         for f in concurrent.futures.as_completed(futs):
             r = f.result()
             rows.append(r)

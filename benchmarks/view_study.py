@@ -93,6 +93,8 @@ class Row:
     target: str = "box"
     primitive: str = "box"  # the view's fitted shape (D's parameters: PARAMETERS[primitive])
     centre_err_xy_m: list[float] | None = None  # estimate - truth, global x and y
+    yaws_rad: list[float] | None = None  # canonical yaw of each sample (G is computed from them)
+    centres_xy_m: list[list[float]] | None = None  # each sample's footprint centre, global frame
 
 
 def paper_d(samples_m: np.ndarray, primitive: str) -> float:
@@ -208,6 +210,8 @@ def visit(
         lab.target,
         primitive,
         [float(dx), float(dy)],
+        [float(y) for y in cyaws],
+        centres_g[:, :2].tolist(),
     )
 
 

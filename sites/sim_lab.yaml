@@ -32,16 +32,22 @@ placement_spots:
 # the simulated lab's work and spot tables need not be repeated here.
 obstacles: []
 calibration:
-  # From the simulated D435 of issue 20 (docs/sim_camera.md): `spotter calibrate --sim --samples 300`
-  # (seed 0; 300 samples a view because the simulation's perception runs at ~2.5 frames/s on the
-  # shared machine; the paper took 1000), D measured as cooperative_pick_place.xml's find_view
-  # measures it (covariance=robust canonical=true effective_n=true tails=true):
-  #   alpha 0: D = 8.40e6 [2.02e6, 2.23e7];  alpha 30: 0.064 [0.027, 0.125] (the carton hides the bottle);
-  #   alpha 60: 7.07e6 [1.99e6, 1.72e7];     alpha 90: 19.4 [8.1, 38] (the cup hides its lower part);
-  # suggested threshold 2.02e6 (the best view's lower 95 % bound: "views are not clearly
-  # different" among the clear ones), tail kappa 0.924. The paper's threshold was 1e6.
-  d_threshold_cm6: 2.02e+6  # the sign makes it a number in YAML 1.1 readers too (PyYAML), not only 1.2 (editors)
-  tail_kappa: 0.924
+  # From the simulated D435 of issue 20 (docs/sim_camera.md) on the final code (target gates,
+  # standard error of the mean): `spotter calibrate --sim --samples 300` (seed 0, 98 s on the
+  # shared machine; 300 samples a view, the paper took 1000). D measured as
+  # cooperative_pick_place.xml's find_view measures it (covariance=robust canonical=true
+  # effective_n=true tails=true). The bottle is a cylinder: D over (diameter, height), cm^-4
+  # (as cm^-6 at the same geometric-mean spread: D^(3/2)):
+  #   alpha 0: D = 9.39e4 cm^-4 [6.72e4, 1.25e5] (2.88e7 cm^-6);
+  #   alpha 30: target not seen (the carton hides the bottle: 6 fits in 301 frames);
+  #   alpha 60: 1.10e5 [7.01e4, 1.62e5] (3.66e7);  alpha 90: 9.96e4 [6.19e4, 1.49e5] (3.14e7).
+  # Suggested threshold 1.85e7 cm^-6, the best view's lower 95 % bound ("views are not clearly
+  # different" among the clear ones); a sweep of the bottle compares with 1.85e7^(2/3) = 6.99e4
+  # cm^-4. Tail kappa 0.197. The paper's threshold was 1e6 cm^-6, its best view 1.09e6.
+  # With it `make demo` (seed 201) rejects five views (D 1.7 to 6.6e3 cm^-4, four refused as
+  # occluded) and accepts alpha 50 (1.9e5 cm^-4): hidden views fall far below it, clear ones above.
+  d_threshold_cm6: 1.85e+7  # the sign makes it a number in YAML 1.1 readers too (PyYAML), not only 1.2 (editors)
+  tail_kappa: 0.197
 # The simulated perception chain runs at 3-15 frames/s on a shared 2-core machine (a D435 gives
 # 30): a 1000-sample view can take 5-6 minutes there, beyond the 300 s default.
 command_timeouts_s: {collect_shape_samples: 1200.0}

@@ -62,9 +62,15 @@ from behaviours.viewpoint.shape_samples import (  # noqa: E402
     shape_parameters,
     view_primitive,
 )
+from behaviours.viewpoint.sweep import SweepSettings  # noqa: E402
 from drivers import frames  # noqa: E402
 from drivers.messages import CommandState  # noqa: E402
 
+# SweepViewpoints' refusals (behaviours.viewpoint.sweep.SweepSettings' defaults).
+MAX_OCCLUDED_FRACTION, MAX_TARGET_OFFSET_M = (
+    SweepSettings().max_occluded_fraction,
+    SweepSettings().max_target_offset_m,
+)
 VISIBLE = 0.90  # G's visibility check: the box fitted in at least this share of the frames
 PAPER = {
     "grasps": "0/10 (D = 8,203) vs 8/10 (D = 392,462)",
@@ -95,6 +101,8 @@ class Row:
     centre_err_xy_m: list[float] | None = None  # estimate - truth, global x and y
     yaws_rad: list[float] | None = None  # canonical yaw of each sample (G is computed from them)
     centres_xy_m: list[list[float]] | None = None  # each sample's footprint centre, global frame
+    occluded_fraction: float | None = None  # share of the frames flagged occluded or truncated
+    target_offset_m: float | None = None  # the samples' median centre from the true target centre
 
 
 def paper_d(samples_m: np.ndarray, primitive: str) -> float:
@@ -183,6 +191,9 @@ def visit(
         # Global yaws of the samples: the camera's heading plus each sample's yaw is close
         # enough for a spread (the cuboid's yaw is about the support normal).
         g = grasp_criterion(samples, cyaws, centres_g, detected >= VISIBLE, primitive)
+        flags = batch.occluded[:n]
+        occluded = float(np.mean(flags)) if flags else 0.0
+        mx, my = np.median(centres_g[:, :2], axis=0)
     finally:
         monitor.close()
     manipulator = lab.manipulator(world, 20.0)
@@ -212,6 +223,8 @@ def visit(
         [float(dx), float(dy)],
         [float(y) for y in cyaws],
         centres_g[:, :2].tolist(),
+        occluded,
+        float(math.hypot(mx - lab.truth.x_m, my - lab.truth.y_m)),
     )
 
 
@@ -291,11 +304,26 @@ def analyse(
     out["D below threshold"] = held([r for r in rows if r["_d"] < threshold])
     out["confident above"] = held([r for r in rows if r["confident"] == "above"])
     out["confident not above"] = held([r for r in rows if r["confident"] != "above"])
+    if all(r.get("occluded_fraction") is not None for r in rows):
+        out["confident certified"] = held([r for r in rows if certified(r)])
+        out["confident not certified"] = held([r for r in rows if not certified(r)])
     if g_threshold is not None:
         out["G above threshold"] = held([r for r in rows if r["g_grasp"] >= g_threshold])
         out["G below threshold"] = held([r for r in rows if r["g_grasp"] < g_threshold])
     out["paired"] = paired_views(rows)
     return out
+
+
+def certified(row: dict) -> bool:
+    """The confident tree's verdict on the view: its rule decided above, and SweepViewpoints would
+    not refuse it (occluded or truncated in more than half the frames, or the samples' median
+    centre more than 10 cm from the target; the study takes the true centre for the detected one,
+    and does not drop the odd off-target sample first as the sweep does)."""
+    return (
+        row["confident"] == "above"
+        and row["occluded_fraction"] <= MAX_OCCLUDED_FRACTION
+        and row["target_offset_m"] <= MAX_TARGET_OFFSET_M
+    )
 
 
 def paired_views(rows: list[dict]) -> dict:
@@ -343,6 +371,8 @@ def print_analysis(a: dict, threshold: float, unit: str = "cm^-6", title: str = 
         "D below threshold",
         "confident above",
         "confident not above",
+        "confident certified",
+        "confident not certified",
         "G above threshold",
         "G below threshold",
     ):

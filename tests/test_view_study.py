@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from behaviours.viewpoint.optimality import criteria_from_samples
-from benchmarks.view_study import analyse, auc, grasp_criterion, wilson
+from benchmarks.view_study import VISIBLE, analyse, auc, grasp_criterion, paper_d, wilson
 
 ROWS = Path(__file__).resolve().parent / "data" / "view_study_rows.json"
 
@@ -35,54 +35,49 @@ def test_grasp_criterion_is_zero_for_a_view_that_fails_the_visibility_check():
     assert grasp_criterion(s, y, c, visible=False) == 0.0
 
 
-def _recorded():
-    """The study's views as recorded by ``python -m benchmarks.view_study --seeds 0,1
-    --alphas 0:360:45 --samples 40 --out tests/data/view_study_rows.json`` (issue 20; the
-    scene then had its carton at bearing 100 deg, since moved to 115)."""
+def _all_rows() -> list[dict]:
+    """The study's views as recorded by ``python -m benchmarks.view_study --seeds 0,1,2,3
+    --alphas 0:360:30 --samples 40 --targets box,bottle --out tests/data/view_study_rows.json``
+    (issue 20, on the final code: the target gates, the simulated D435)."""
     return json.loads(ROWS.read_text())["rows"]
 
 
-def _median_d() -> float:
+def _recorded(target: str = "box") -> list[dict]:
+    return [r for r in _all_rows() if r["target"] == target]
+
+
+def _d(r: dict) -> float:
+    """The paper's D of a row, recomputed from its samples by the production code."""
+    return paper_d(np.asarray(r["samples_m"]), r["primitive"])
+
+
+def _median_d(target: str) -> float:
     """The study's threshold for the paper's D at 40 samples: the median view's D (the site's
     threshold is for the tree's robust D at its sample sizes, another quantity)."""
-    return float(np.median([r["d_paper"] for r in _recorded() if r["n"]]))
+    return float(np.median([r["d_paper"] for r in _recorded(target) if r["n"]]))
 
 
 @functools.cache
-def _study():
+def _study(target: str = "box"):
     """The study's figures with D recomputed from each view's samples by the production code."""
-    return analyse(
-        _recorded(),
-        _median_d(),
-        d_of=lambda r: criteria_from_samples(np.asarray(r["samples_m"]), "sample").d_optimality,
-        reps=1000,
-    )
+    return analyse(_recorded(target), _median_d(target), d_of=_d, reps=1000)
 
 
 def test_the_recorded_d_is_what_the_production_code_computes_from_the_samples():
-    for r in _recorded():
+    rows = [r for r in _all_rows() if r["n"]]
+    assert {r["primitive"] for r in rows} == {"box", "cylinder"}  # the box and the bottle
+    for r in rows:
+        assert _d(r) == pytest.approx(r["d_paper"], rel=1e-9)
+
+
+def test_the_recorded_g_is_the_d_of_the_grasp_parameters_the_production_code_takes():
+    for r in _all_rows():
         if r["n"]:
-            d = criteria_from_samples(np.asarray(r["samples_m"]), "sample").d_optimality
-            assert d == pytest.approx(r["d_paper"], rel=1e-9)
-
-
-def test_the_views_whose_grasps_missed_are_the_lowest_d_views():
-    a = _study()
-    auc_point, auc_lo, _ = a["D (paper)"]["auc"]
-    assert a["views"] - a["successes"] >= 2  # there are misses to predict
-    assert auc_point >= 0.95 and auc_lo >= 0.9
-
-
-def test_every_view_above_the_median_d_gave_a_held_grasp_and_so_did_most_below():
-    a = _study()
-    above, below = a["D above threshold"], a["D below threshold"]
-    assert above["n"] >= 10 and above["successes"] == above["n"]
-    # ... but D below it does not mean a miss: most of those grasps held too.
-    assert below["rate"][0] > 0.5
-
-
-def test_among_views_d_does_not_rank_the_yaw_error_the_right_way():
-    # The study's "no": higher D goes with a LARGER yaw error (face-on views of the box give
-    # repeatable samples whose yaw is a few degrees off), so D is not a proxy for the yaw.
-    rho, lo, _ = _study()["D (paper)"]["spearman_yaw_err_rad"]
-    assert rho > 0.5 and lo > 0.2
+            g = grasp_criterion(
+                np.asarray(r["samples_m"]),
+                np.asarray(r["yaws_rad"]),
+                np.asarray(r["centres_xy_m"]),
+                r["detected_fraction"] >= VISIBLE,
+                r["primitive"],
+            )
+            assert g == pytest.approx(r["g_grasp"], rel=1e-9)

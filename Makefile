@@ -54,8 +54,9 @@ fuzz: $(STAMP)
 	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q tests/bad_inputs/test_wire_fuzz.py --hypothesis-show-statistics
 
 # Seed 201 places the objects so that the first views are hidden (the carton, the bottle's glare):
-# the sweep rejects five views on screen and accepts the sixth. In about 3 of 10 seeds, seed 0 among
-# them, the first view already passes and the screen says so (README, "The method in the demo").
+# the sweep rejects five views on screen (D 1.7 to 6.6e3 cm^-4) and accepts the sixth (1.9e5 against
+# the site's 6.99e4 cm^-4). In some seeds the first view already passes and the screen says so
+# (README, "The method in the demo").
 demo: $(STAMP)
 	$(VENV)/bin/spotter run trees/cooperative_pick_place.xml --sim --seed 201
 

@@ -311,6 +311,11 @@ def analyse(
         out["G above threshold"] = held([r for r in rows if r["g_grasp"] >= g_threshold])
         out["G below threshold"] = held([r for r in rows if r["g_grasp"] < g_threshold])
     out["paired"] = paired_views(rows)
+    if all(r.get("target_offset_m") is not None for r in rows):
+        # As the paper's two views were: both of the target (the sweep refuses the others).
+        out["paired on target"] = paired_views(
+            [r for r in rows if r["target_offset_m"] <= MAX_TARGET_OFFSET_M]
+        )
     return out
 
 
@@ -380,14 +385,15 @@ def print_analysis(a: dict, threshold: float, unit: str = "cm^-6", title: str = 
             f = a[key]
             lo, hi = f["rate"]
             print(f"  {key}: {f['successes']}/{f['n']} grasps held (95% [{lo:.2f}, {hi:.2f}])")
-    for side in ("low", "high"):
-        p = a["paired"][side]
-        if p["n"]:
-            ex, ey = (100 * v for v in p["mean_abs_err_xy_m"])
-            print(
-                f"  {side}est-D view of each sweep: {p['successes']}/{p['n']} held, mean |centre error| X/Y "
-                f"{ex:.2f}/{ey:.2f} cm, median D {p['median_d']:.3g} {unit}"
-            )
+    for key, which in (("paired", "each sweep"), ("paired on target", "each sweep's views of the target")):
+        for side in ("low", "high"):
+            p = a.get(key, {}).get(side) or {"n": 0}
+            if p["n"]:
+                ex, ey = (100 * v for v in p["mean_abs_err_xy_m"])
+                print(
+                    f"  {side}est-D view of {which}: {p['successes']}/{p['n']} held, mean |centre error| "
+                    f"X/Y {ex:.2f}/{ey:.2f} cm, median D {p['median_d']:.3g} {unit}"
+                )
     print(f"  paper: grasps {PAPER['grasps']}; centre errors {PAPER['centre_err_cm']} cm; "
           f"D = {PAPER['d_at_alpha70']:,.0f} at alpha 70")  # fmt: skip
 

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from behaviours.viewpoint.optimality import criteria_from_samples
 from benchmarks.view_study import VISIBLE, analyse, auc, grasp_criterion, paper_d, wilson
 
 ROWS = Path(__file__).resolve().parent / "data" / "view_study_rows.json"
@@ -81,3 +80,56 @@ def test_the_recorded_g_is_the_d_of_the_grasp_parameters_the_production_code_tak
                 r["primitive"],
             )
             assert g == pytest.approx(r["g_grasp"], rel=1e-9)
+
+
+def _on_target(rows: list[dict]) -> list[dict]:
+    """Views whose samples were of the target (the sweep refuses the others)."""
+    return [r for r in rows if r["n"] and r["target_offset_m"] <= 0.10]
+
+
+def test_among_views_of_the_box_itself_the_grasps_that_missed_are_the_lowest_d_views():
+    # The box hidden by the bottle (alpha 330): the lowest D, and its grasps missed.
+    a = analyse(_on_target(_recorded("box")), _median_d("box"), d_of=_d, reps=1000)
+    auc_point, auc_lo, _ = a["D (paper)"]["auc"]
+    assert a["views"] - a["successes"] >= 2  # there are misses to predict
+    assert auc_point >= 0.95 and auc_lo >= 0.9
+
+
+def test_the_papers_d_is_highest_at_views_whose_samples_are_of_another_object():
+    # The study's first "no": a consistent fit of the wrong object gives a high D. The paper's D
+    # alone does not predict the grasp; the sweep's target gate (and G's visibility check) do.
+    rows = [r for r in _recorded("box") if r["n"]]
+    top = max(rows, key=_d)
+    assert top["target_offset_m"] > 0.10 and not top["success"]
+    assert _study("box")["D (paper)"]["auc"][0] < 0.8
+
+
+def test_the_grasp_criterion_with_its_visibility_check_predicts_the_grasp():
+    auc_point, auc_lo, _ = _study("box")["G (grasp)"]["auc"]
+    assert auc_point >= 0.95 and auc_lo >= 0.9
+
+
+def test_views_above_the_median_d_held_but_for_samples_of_another_object_and_most_below_held():
+    a, median = _study("box"), _median_d("box")
+    above = a["D above threshold"]
+    assert above["n"] >= 20 and above["rate"][0] > 0.8
+    missed = [r for r in _recorded("box") if r["n"] and _d(r) >= median and not r["success"]]
+    assert all(r["target_offset_m"] > 0.10 for r in missed)
+    # ... and D below it does not mean a miss: most of those grasps held too.
+    assert a["D below threshold"]["rate"][0] > 0.5
+
+
+def test_among_views_d_does_not_rank_the_yaw_error_the_right_way():
+    # Another "no": higher D goes with a LARGER yaw error (face-on views of the box give
+    # repeatable samples whose yaw is a few degrees off), so D is not a proxy for the yaw.
+    rho, lo, _ = _study("box")["D (paper)"]["spearman_yaw_err_rad"]
+    assert rho > 0.5 and lo > 0.2
+
+
+def test_every_grasp_from_a_view_of_the_bottle_itself_held_the_misses_were_of_another_object():
+    rows = [r for r in _recorded("bottle") if r["n"]]
+    on, off = _on_target(rows), [r for r in rows if r["target_offset_m"] > 0.10]
+    assert len(on) >= 40 and all(r["success"] for r in on)
+    assert off and not any(r["success"] for r in off)
+    # ... and the paper's D rated such a view above the median: it cannot tell it apart.
+    assert max(_d(r) for r in off) > _median_d("bottle")

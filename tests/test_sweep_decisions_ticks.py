@@ -5,10 +5,13 @@ import math
 import pytest
 from py_trees.common import Status
 
+from orchestrator.sites.site import load_site
 from sim_stubs.stub.world import StubDelays, StubWorld, paper_lab_scenario
 from tests.stub_tree import REPO, TickedTree
 
 CONFIDENT_TREE = REPO / "trees" / "cooperative_pick_place.xml"
+# The tree reads the site's calibrated threshold: "far" views are far from whatever it is.
+THRESHOLD_CM6 = load_site(REPO / "sites" / "sim_lab.yaml").calibration.d_threshold_cm6
 FAST = StubDelays(detect=1, move=1, sample=1, observe=1, grasp=1, place=1)
 
 
@@ -17,7 +20,7 @@ def _confident(**scenario) -> TickedTree:
 
 
 def test_sequential_rule_decides_far_views_with_a_few_dozen_samples():
-    t = _confident(d_profile={0: 1e4, 10: 1e7})
+    t = _confident(d_profile={0: THRESHOLD_CM6 / 200, 10: 5 * THRESHOLD_CM6})
     assert t.run() is Status.SUCCESS
     views = t.report["viewpoints"]
     assert [v["decision"] for v in views[:2]] == ["below", "above"]

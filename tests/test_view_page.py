@@ -259,17 +259,29 @@ def test_a_replay_draws_the_views_one_by_one_as_the_sweep_went(lab, tmp_path):
     assert times[-1] - times[0] >= 0.5 * (measured[-1] - measured[0]) / speed
 
 
+def replay_crafted_record(lab, rec, events: list[dict], report: dict):
+    """Write a record (events.jsonl, report.json) and open its replay, all at once, in a new page:
+    the page and the replaying server."""
+    rec.mkdir()
+    (rec / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    (rec / "report.json").write_text(json.dumps(report))
+    port = free_port()
+    p = Proc(["view", "--record", str(rec), "--speed", "0", "--port", str(port)], rec.parent / "replay.log")
+    lab["procs"].append(p)
+    p.wait_for("spotter view: serving", timeout_s=120)
+    page = lab["browser"].new_page()
+    page.goto(f"http://127.0.0.1:{port}/")
+    return page, p
+
+
 def test_the_d_plot_draws_a_cylinders_views_against_the_threshold_applied_in_their_unit(lab, tmp_path):
     # A round object's D is in cm^-4 (two shape parameters): the site's 1e6 cm^-6 threshold is
     # applied as 1e4 cm^-4 (report.json's threshold_applied); a record with one view either side.
-    rec = tmp_path / "cylinder"
-    rec.mkdir()
     t = time.time()
     events = [
         {"t": t, "tick": 0, "type": "start", "tree": TREE, "site": "lab"},
         {"t": t + 0.1, "tick": 1, "type": "end", "outcome": "SUCCESS", "reason": ""},
     ]
-    (rec / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
     view = {"d_unit": "cm^-4", "threshold_applied": 1e4}
     report = {
         "outcome": "SUCCESS",
@@ -281,13 +293,7 @@ def test_the_d_plot_draws_a_cylinders_views_against_the_threshold_applied_in_the
         ],
         "view_search": {"threshold": 1e6},
     }
-    (rec / "report.json").write_text(json.dumps(report))
-    port = free_port()
-    p = Proc(["view", "--record", str(rec), "--speed", "0", "--port", str(port)], tmp_path / "replay.log")
-    lab["procs"].append(p)
-    p.wait_for("spotter view: serving", timeout_s=120)
-    page = lab["browser"].new_page()
-    page.goto(f"http://127.0.0.1:{port}/")
+    page, p = replay_crafted_record(lab, tmp_path / "cylinder", events, report)
     page.wait_for_function("document.querySelectorAll('circle.dpoint').length == 2")
     points = page.evaluate(
         "[...document.querySelectorAll('circle.dpoint')]"
@@ -304,8 +310,6 @@ def test_the_d_plot_draws_a_cylinders_views_against_the_threshold_applied_in_the
 
 
 def test_the_event_log_shows_angles_wrapped_and_rounded_as_the_console_does(lab, tmp_path):
-    rec = tmp_path / "angles"
-    rec.mkdir()
     t = time.time()
     events = [
         {"t": t, "tick": 0, "type": "start", "tree": TREE, "site": "lab"},
@@ -320,15 +324,8 @@ def test_the_event_log_shows_angles_wrapped_and_rounded_as_the_console_does(lab,
         },
         {"t": t + 0.3, "tick": 3, "type": "end", "outcome": "SUCCESS", "reason": ""},
     ]
-    (rec / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
     report = {"outcome": "SUCCESS", "failure_reason": "", "ticks": 3, "viewpoints": []}
-    (rec / "report.json").write_text(json.dumps(report))
-    port = free_port()
-    p = Proc(["view", "--record", str(rec), "--speed", "0", "--port", str(port)], tmp_path / "replay.log")
-    lab["procs"].append(p)
-    p.wait_for("spotter view: serving", timeout_s=120)
-    page = lab["browser"].new_page()
-    page.goto(f"http://127.0.0.1:{port}/")
+    page, p = replay_crafted_record(lab, tmp_path / "angles", events, report)
     page.wait_for_function("document.querySelectorAll('#log li.ev-view').length == 2")
     lines = page.locator("#log li.ev-view").all_text_contents()
     page.close()

@@ -34,6 +34,7 @@ import numpy as np
 from drivers.camera_types import CameraIntrinsics, RGBDFrame
 from drivers.messages import Detection
 from drivers.perception.cuboid_types import CuboidFit, SupportPlane, make_cuboid
+from drivers.perception.quantiles import median, median_columns, percentiles
 from drivers.perception.robust_fit import soft_l1_fit
 
 
@@ -126,8 +127,10 @@ def drop_other_objects(
     """
     if len(uv_m) == 0:
         return np.zeros(0, dtype=bool)
-    ij = ((uv_m - uv_m.min(axis=0)) * (1.0 / cell_m)).astype(np.int32)  # non-negative: truncation is floor
-    cols, rows = ij.max(axis=0) + 1
+    # Per column: numpy's axis-0 reductions of an (n, 2) array are several times slower.
+    lo = np.array([uv_m[:, 0].min(), uv_m[:, 1].min()])
+    ij = ((uv_m - lo) * (1.0 / cell_m)).astype(np.int32)  # non-negative: truncation is floor
+    cols, rows = int(ij[:, 0].max()) + 1, int(ij[:, 1].max()) + 1
     cell = ij[:, 1] * cols + ij[:, 0]
     counts = np.bincount(cell, minlength=rows * cols).reshape(rows, cols)
     n, labels = cv2.connectedComponents((counts >= min_points_per_cell).astype(np.uint8), connectivity=8)
@@ -149,7 +152,7 @@ def _rectangle_residual_m(uv: np.ndarray, angle: float, lo_hi, faces) -> float:
     seen = [(k, end) for k in (0, 1) for end in (0, 1) if faces[k][end]]
     sides = seen or [(k, end) for k in (0, 1) for end in (0, 1)]
     d = np.minimum.reduce([np.abs(coords[k] - lo_hi[k][end]) for k, end in sides])
-    return float(np.median(d))
+    return median(d)
 
 
 def _yaw_of_faces(side_uv: np.ndarray, step_rad: float = math.radians(2.0)) -> float:
@@ -165,8 +168,8 @@ def _yaw_of_faces(side_uv: np.ndarray, step_rad: float = math.radians(2.0)) -> f
     c, s = np.cos(th), np.sin(th)
     a = c[:, None] * pts[:, 0] + s[:, None] * pts[:, 1]  # (k, n): yaws by rows
     b = -s[:, None] * pts[:, 0] + c[:, None] * pts[:, 1]
-    a_ends = np.percentile(a, (2.0, 98.0), axis=1)[..., None]  # (2, k, 1)
-    b_ends = np.percentile(b, (2.0, 98.0), axis=1)[..., None]
+    a_ends = percentiles(a, (2.0, 98.0), axis=1)[..., None]  # (2, k, 1)
+    b_ends = percentiles(b, (2.0, 98.0), axis=1)[..., None]
     d = np.minimum(np.abs(a - a_ends)[:, None], np.abs(b - b_ends)[None])  # (2, 2, k, n): end pairs
     mid = d.shape[-1] // 2
     res = np.partition(d, mid, axis=-1)[..., mid].min(axis=(0, 1))  # the median's rank
@@ -219,7 +222,7 @@ def _distinct_mod_quarter(angles: list[float], tol_rad: float) -> list[float]:
 
 def _extent(values: np.ndarray) -> tuple[float, float]:
     """Ends of a uniform distribution from its 2nd and 98th percentiles (noise-robust)."""
-    lo, hi = np.percentile(values, (2.0, 98.0))
+    lo, hi = percentiles(values, (2.0, 98.0))
     pad = (hi - lo) * 0.02 / 0.96
     return float(lo - pad), float(hi + pad)
 
@@ -338,7 +341,7 @@ class DepthCuboidEstimator:
         yaws = [math.radians(cv2.minAreaRect(p.astype(np.float32))[2]) for p in seeds]
         if n_side_pts >= self.min_points // 2 and side_s.any():
             yaws.append(_yaw_of_faces(uv_s[side_s]))
-        half_px = 0.5 * float(np.median(pts[:, 2])) / frame.intrinsics.fx_px
+        half_px = 0.5 * median(pts[:, 2]) / frame.intrinsics.fx_px
         counts = (n_top, n_side_pts)
         best = None
         for yaw0 in _distinct_mod_quarter(yaws, math.radians(0.5)):
@@ -401,14 +404,14 @@ class DepthCuboidEstimator:
         the points inside it, and kept when it holds more points than an even spread would put
         there.
         """
-        lo, hi = (float(v) for v in np.percentile(h, (0.5, 99.5)))
+        lo, hi = (float(v) for v in percentiles(h, (0.5, 99.5)))
         band = self.top_band_m / 3
         top = hi
         for _ in range(3):
             near = np.abs(h - top) < band
             if near.sum() < 10:
                 return hi
-            top = float(np.median(h[near]))
+            top = median(h[near])
         expected = len(h) * (2 * band) / max(hi - lo, band)
         return top if (np.abs(h - top) < band).sum() > 2.0 * expected else hi
 
@@ -428,8 +431,8 @@ class DepthCuboidEstimator:
         """
         # Flying pixels far from the object (sparse specks the footprint labelling keeps) would
         # pull the algebraic start: keep the points near the footprint's median.
-        off = np.linalg.norm(side_uv - np.median(side_uv, axis=0), axis=1)
-        side_uv = side_uv[off < 4 * float(np.median(off)) + 1e-3]
+        off = np.linalg.norm(side_uv - median_columns(side_uv), axis=1)
+        side_uv = side_uv[off < 4 * median(off) + 1e-3]
         if len(side_uv) < 20:
             return None
         pts = side_uv[:: max(1, len(side_uv) // 600)].astype(np.float64)  # 600 points fix a circle well
@@ -447,7 +450,7 @@ class DepthCuboidEstimator:
         # Points that lie on no circle (a box's two faces): the algebraic circle's median residual
         # is then several times the box's, and the geometric fits below (which move the circle by
         # the ray bias, ~1.5 mm) cannot bring it under the box's; measured 10x on a box at 1 m.
-        kasa_res = float(np.median(np.abs(resid(np.array([c0[0], c0[1], r0])))))
+        kasa_res = median(np.abs(resid(np.array([c0[0], c0[1], r0]))))
         if kasa_res > 4.0 * box_residual_m / self.cylinder_preference + 0.002:
             return None
 
@@ -466,7 +469,7 @@ class DepthCuboidEstimator:
         cx, cy, r = x
         if not (self.min_edge_m / 2 < r < self.max_cylinder_radius_m):
             return None
-        res = float(np.median(np.abs(resid(x))))
+        res = median(np.abs(resid(x)))
         # An upright cylinder's footprint has one parameter, its diameter: both horizontal
         # extents are 2 r, and D is taken over (diameter, height)
         # (behaviours.viewpoint.shape_samples.shape_parameters).
@@ -554,9 +557,9 @@ class DepthCuboidEstimator:
                     faces[k][end] = True
                     lo, hi = ext[k]
                     if end == 0:
-                        ext[k] = (float(np.median(coord[near])), hi)
+                        ext[k] = (median(coord[near]), hi)
                     else:
-                        ext[k] = (lo, float(np.median(coord[near])))
+                        ext[k] = (lo, median(coord[near]))
                     span = float(np.ptp(other[near]))
                     if span > best[0]:
                         best = (span, near, k)

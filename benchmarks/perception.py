@@ -54,8 +54,23 @@ def _time(fn, n=None):
     return float(np.median(times))
 
 
-def _reference_s(n=None) -> float:
-    """CPU time of a fixed numpy/OpenCV workload (the machine's speed in this run), seconds."""
+def _interleaved(fns: dict, n=None) -> dict:
+    """Process CPU time of each call, seconds, the functions called in turn ``n`` times: on a
+    machine whose speed drifts from minute to minute, each round compares them at one speed."""
+    n = n or N
+    for fn in fns.values():
+        fn()  # warm-up
+    times = {k: [] for k in fns}
+    for _ in range(n):
+        for k, fn in fns.items():
+            t = time.process_time()
+            fn()
+            times[k].append(time.process_time() - t)
+    return {k: np.array(v) for k, v in times.items()}
+
+
+def _reference_work():
+    """A fixed numpy/OpenCV workload (848x480 blur + deprojection): the machine's speed."""
     rng = np.random.default_rng(1)
     z = rng.uniform(0.5, 1.5, (480, 848)).astype(np.float32)
     u = np.arange(848, dtype=np.float32)[None, :]
@@ -65,7 +80,7 @@ def _reference_s(n=None) -> float:
         b = cv2.GaussianBlur(z, (5, 5), 1.0)
         return np.stack([(u - 424) / 600 * b, (v - 240) / 600 * b, b], -1).sum()
 
-    return _time(work, n)
+    return work
 
 
 def _yolo_output(rng):
@@ -130,10 +145,17 @@ def bench(width, height, fx):
         decode(yolo_out, "yolov8")
         return mono.fit(f, det)
 
-    depth_fps = 1.0 / _time(depth_chain)
-    mono_fps = 1.0 / _time(mono_chain)
+    t = _interleaved({"ref": _reference_work(), "depth": depth_chain, "mono": mono_chain})
     cap.stop()
-    return rows, n_prop, depth_fps, mono_fps
+    chains = {
+        k: {
+            "fps": 1.0 / np.median(t[k]),
+            "fps_iqr": tuple(1.0 / np.percentile(t[k], (75, 25))),
+            "ref_units": float(np.median(t[k] / t["ref"])),
+        }
+        for k in ("depth", "mono")
+    }
+    return rows, n_prop, chains, float(np.median(t["ref"]))
 
 
 def main(argv=None):
@@ -144,9 +166,7 @@ def main(argv=None):
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     cv2.setNumThreads(1)
-    ref_before = _reference_s()
     results = {res: bench(*res) for res in ((640, 480, 615.0), (848, 480, 607.0))}
-    ref = 0.5 * (ref_before + _reference_s())
     names = list(next(iter(results.values()))[0])
     print(
         f"Perception per-frame process CPU time, ms (1 core, 1 thread, OpenCV {cv2.__version__}, "
@@ -162,28 +182,37 @@ def main(argv=None):
     print(f"{'monocular proposals per fit':48s}" + "".join(f"{r[1]:12d}" for r in results.values()))
     print()
     print(
+        "Chains, each run's calls interleaved with the reference workload (848x480 blur + "
+        "deprojection), so that both see the machine at one speed"
+    )
+    print(
         f"{'chain':48s}"
         + "".join(f"{f'{w}x{h}':>12s}" for w, h, _ in results)
-        + f"{'target':>10s}{'ratio@848':>11s}"
+        + f"{'target':>10s}{'ratio@848':>11s}{'IQR@848':>16s}"
     )
-    r848 = results[(848, 480, 607.0)]
-    print(
-        f"{'depth chain fps (capture+tabletop+fit)':48s}"
-        + "".join(f"{r[2]:12.1f}" for r in results.values())
-        + f"{DEPTH_TARGET_FPS:10.0f}{r848[2] / DEPTH_TARGET_FPS:11.2f}"
-    )
-    print(
-        f"{'monocular chain fps (capture+decode+mono fit)':48s}"
-        + "".join(f"{r[3]:12.1f}" for r in results.values())
-        + f"{MONO_TARGET_FPS:10.0f}{r848[3] / MONO_TARGET_FPS:11.2f}"
-    )
+    r848 = results[(848, 480, 607.0)][2]
+    for key, label, target in (
+        ("depth", "depth chain fps (capture+tabletop+fit)", DEPTH_TARGET_FPS),
+        ("mono", "monocular chain fps (capture+decode+mono fit)", MONO_TARGET_FPS),
+    ):
+        lo, hi = r848[key]["fps_iqr"]
+        print(
+            f"{label:48s}"
+            + "".join(f"{r[2][key]['fps']:12.1f}" for r in results.values())
+            + f"{target:10.0f}{r848[key]['fps'] / target:11.2f}{f'{lo:.1f}-{hi:.1f}':>16s}"
+        )
     print()
-    print(f"reference workload (848x480 blur + deprojection): {ref * 1000:.2f} ms CPU in this run")
+    print(
+        "reference workload, ms CPU in this run: "
+        + ", ".join(f"{r[3] * 1000:.2f} ({w}x{h} rounds)" for (w, h, _), r in results.items())
+    )
     print(
         f"{'chain frame time in reference units':48s}" + "".join(f"{f'{w}x{h}':>12s}" for w, h, _ in results)
     )
-    print(f"{'depth chain':48s}" + "".join(f"{1 / r[2] / ref:12.2f}" for r in results.values()))
-    print(f"{'monocular chain':48s}" + "".join(f"{1 / r[3] / ref:12.2f}" for r in results.values()))
+    print(f"{'depth chain':48s}" + "".join(f"{r[2]['depth']['ref_units']:12.2f}" for r in results.values()))
+    print(
+        f"{'monocular chain':48s}" + "".join(f"{r[2]['mono']['ref_units']:12.2f}" for r in results.values())
+    )
 
 
 if __name__ == "__main__":

@@ -177,7 +177,9 @@ class RealSenseCapture:
         aligned = self._align.process(frames)
         aligned_depth = aligned.get_depth_frame()
         colour = aligned.get_color_frame()
-        depth_m = np.asanyarray(aligned_depth.get_data()).astype(np.float32) * np.float32(self.depth_scale_m)
+        depth_m = np.multiply(
+            np.asanyarray(aligned_depth.get_data()), np.float32(self.depth_scale_m), dtype=np.float32
+        )
         colour_img = np.array(colour.get_data(), dtype=np.uint8, copy=True)
         return RGBDFrame(
             colour=colour_img,

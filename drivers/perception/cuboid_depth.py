@@ -170,9 +170,14 @@ def _yaw_of_faces(side_uv: np.ndarray, step_rad: float = math.radians(2.0)) -> f
     b = -s[:, None] * pts[:, 0] + c[:, None] * pts[:, 1]
     a_ends = percentiles(a, (2.0, 98.0), axis=1)[..., None]  # (2, k, 1)
     b_ends = percentiles(b, (2.0, 98.0), axis=1)[..., None]
-    d = np.minimum(np.abs(a - a_ends)[:, None], np.abs(b - b_ends)[None])  # (2, 2, k, n): end pairs
+    da, db = np.abs(a - a_ends), np.abs(b - b_ends)  # (2, k, n)
+    d = np.empty((2, 2) + a.shape)  # end pairs; filled pair by pair: a broadcast minimum was 8x slower
+    for i in (0, 1):
+        for j in (0, 1):
+            np.minimum(da[i], db[j], out=d[i, j])
     mid = d.shape[-1] // 2
-    res = np.partition(d, mid, axis=-1)[..., mid].min(axis=(0, 1))  # the median's rank
+    d.partition(mid, axis=-1)  # in place: d is scratch
+    res = d[..., mid].min(axis=(0, 1))  # the median's rank
     return float(th[int(np.argmin(res))])
 
 
@@ -319,7 +324,7 @@ class DepthCuboidEstimator:
         own = drop_other_objects(uv, self.footprint_cell_m)
         if own.sum() < self.min_points:
             return None
-        pts, h, uv = pts[own], h[own], uv[own]
+        z, h, uv = pts[own, 2], h[own], uv[own]  # of the points, only their depth is used below
 
         height = self._height(h)
         top = np.abs(h - height) < self.top_band_m
@@ -341,27 +346,30 @@ class DepthCuboidEstimator:
         yaws = [math.radians(cv2.minAreaRect(p.astype(np.float32))[2]) for p in seeds]
         if n_side_pts >= self.min_points // 2 and side_s.any():
             yaws.append(_yaw_of_faces(uv_s[side_s]))
-        half_px = 0.5 * median(pts[:, 2]) / frame.intrinsics.fx_px
+        half_px = 0.5 * median(z) / frame.intrinsics.fx_px
         counts = (n_top, n_side_pts)
         best = None
+        split_s = self._split(uv_s, top_s, side_s, counts)
         for yaw0 in _distinct_mod_quarter(yaws, math.radians(0.5)):
-            angle = self._refine_yaw(uv_s, top_s, side_s, yaw0, counts, weight=step)
-            _, lo_hi, _, faces = self._sides(uv_s, top_s, side_s, angle, counts, weight=step)
-            res = _rectangle_residual_m(uv_s[side_s], angle, lo_hi, faces) if side_s.any() else 0.0
+            angle = self._refine_yaw(split_s, yaw0, counts, weight=step)
+            _, lo_hi, _, faces = self._sides(split_s, angle, counts, weight=step)
+            res = _rectangle_residual_m(split_s[1], angle, lo_hi, faces) if side_s.any() else 0.0
             if best is None or res < best[0]:
                 best = (res, angle)
         # The winner's yaw refined on every point, twice as each seed was: its face line fits
         # then have their 400 points, as without the sub-sample (one pass left the yaw's spread
         # 18 % wider on a box at 1 m).
-        angle = self._refine_yaw(uv, top, side, best[1], counts)
-        lo_hi, faces = self._place_sides(uv, top, side, angle, half_px)
-        box_res = _rectangle_residual_m(uv[side], angle, lo_hi, faces) if side.any() else 0.0
+        split = self._split(uv, top, side, counts)
+        side_uv = split[1]
+        angle = self._refine_yaw(split, best[1], counts)
+        lo_hi, faces = self._place_sides(split, angle, counts, half_px)
+        box_res = _rectangle_residual_m(side_uv, angle, lo_hi, faces) if len(side_uv) else 0.0
         n_side = int(sum(faces[k][e] for k in (0, 1) for e in (0, 1)))
         (a0, a1), (b0, b1) = lo_hi
         info = {"n_points": int(len(h)), "n_side_faces": n_side, "primitive": "box"}
         if top.sum() >= self.min_points // 2:  # the sides were placed from the top face (see _sides)
             info["hidden_sides_seen_on_top"] = self._hidden_sides_on_top(uv[top], angle, lo_hi, faces)
-        cyl = self._cylinder(uv[side], box_res) if side.sum() >= self.min_points // 2 else None
+        cyl = self._cylinder(side_uv, box_res) if len(side_uv) >= self.min_points // 2 else None
         if cyl is not None:
             info.update(box_residual_m=box_res, cylinder_residual_m=cyl[3])
             if cyl[3] < self.cylinder_preference * box_res:
@@ -431,7 +439,8 @@ class DepthCuboidEstimator:
         """
         # Flying pixels far from the object (sparse specks the footprint labelling keeps) would
         # pull the algebraic start: keep the points near the footprint's median.
-        off = np.linalg.norm(side_uv - median_columns(side_uv), axis=1)
+        m0, m1 = median_columns(side_uv)
+        off = np.sqrt((side_uv[:, 0] - m0) ** 2 + (side_uv[:, 1] - m1) ** 2)  # np.linalg.norm, unstrided
         side_uv = side_uv[off < 4 * median(off) + 1e-3]
         if len(side_uv) < 20:
             return None
@@ -493,16 +502,20 @@ class DepthCuboidEstimator:
                 fewest = min(fewest, int(np.sum(behind > 0.012)))
         return fewest
 
-    def _refine_yaw(self, uv, top, side, angle, counts, weight=1):
+    def _split(self, uv, top, side, counts) -> tuple[np.ndarray, np.ndarray]:
+        """The points that place the sides' first ends (the top face's, or all when it is too
+        sparse) and the side-face points: selected once for every :meth:`_sides` pass."""
+        return (uv[top] if counts[0] >= self.min_points // 2 else uv), uv[side]
+
+    def _refine_yaw(self, split, angle, counts, weight=1):
         """Yaw after two rounds of placing the sides and re-fitting the best-seen face, radians."""
         for _ in range(2):
-            angle, _, _, _ = self._sides(uv, top, side, angle, counts, weight)
+            angle, _, _, _ = self._sides(split, angle, counts, weight)
         return angle
 
-    def _place_sides(self, uv, top, side, angle, half_px):
+    def _place_sides(self, split, angle, counts, half_px):
         """Footprint sides at the reported yaw from every point: (side ends, faces seen), metres."""
-        counts = (int(top.sum()), int(side.sum()))
-        _, lo_hi, _, faces = self._sides(uv, top, side, angle, counts, refit=False)
+        _, lo_hi, _, faces = self._sides(split, angle, counts, refit=False)
         # Ends not placed by a face's points are silhouettes, which the sensor samples at pixel
         # centres and whose outermost pixels it often drops: half a pixel short on average.
         lo_hi = [
@@ -513,9 +526,7 @@ class DepthCuboidEstimator:
 
     def _sides(
         self,
-        uv: np.ndarray,
-        top: np.ndarray,
-        side: np.ndarray,
+        split: tuple[np.ndarray, np.ndarray],
         angle: float,
         counts: tuple[int, int],
         weight: int = 1,
@@ -526,12 +537,15 @@ class DepthCuboidEstimator:
 
         ``counts`` are the numbers of top and side points of the whole object, ``weight`` how many
         of them each given point stands for (a sub-sample), so that the thresholds on point
-        counts mean the same on a sub-sample."""
+        counts mean the same on a sub-sample. ``split`` is :meth:`_split`'s."""
         ca, sa = math.cos(angle), math.sin(angle)
-        a = uv[:, 0] * ca + uv[:, 1] * sa
-        b = -uv[:, 0] * sa + uv[:, 1] * ca
-        src = top if counts[0] >= self.min_points // 2 else np.ones_like(top)
-        ext = [_extent(a[src]), _extent(b[src])]
+        src_uv, side_uv = split
+        ext = [
+            _extent(src_uv[:, 0] * ca + src_uv[:, 1] * sa),
+            _extent(-src_uv[:, 0] * sa + src_uv[:, 1] * ca),
+        ]
+        a = side_uv[:, 0] * ca + side_uv[:, 1] * sa
+        b = -side_uv[:, 0] * sa + side_uv[:, 1] * ca
         tol = 0.012
         # A face seen at a grazing angle holds a few points near an end: not enough to place it.
         min_face = max(30, int(0.1 * counts[1]))
@@ -546,7 +560,7 @@ class DepthCuboidEstimator:
                 # axis along the view (a 5 cm deep box came out 6 mm deep at 1.3 m).
                 if not (ext[k][0] > 0.0 if end == 0 else ext[k][1] < 0.0):
                     continue
-                near = side & (np.abs(coord - ext[k][end]) < tol)
+                near = np.abs(coord - ext[k][end]) < tol
                 # Side points belong to this side only if they are within the other axis' span.
                 other = b if k == 0 else a
                 oe = ext[1 - k]
@@ -564,7 +578,7 @@ class DepthCuboidEstimator:
                     if span > best[0]:
                         best = (span, near, k)
         if refit and best[1] is not None:
-            line_pts = uv[best[1]][:: max(1, int(best[1].sum()) // 400)]  # 400 points fix a line well
+            line_pts = side_uv[best[1]][:: max(1, int(best[1].sum()) // 400)]  # 400 points fix a line well
             vx, vy, _, _ = cv2.fitLine(line_pts.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
             line = math.atan2(vy, vx)
             # The side of axis k runs along the other axis: along b for k == 0.

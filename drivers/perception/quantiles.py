@@ -61,11 +61,7 @@ def median(values: np.ndarray) -> float:
 def median_columns(values: np.ndarray) -> np.ndarray:
     """``np.median(values, axis=0)`` of a non-empty (n, k) array of finite values."""
     a = np.asarray(values)
-    n = a.shape[0]
-    if n == 0:
+    if a.shape[0] == 0:
         raise ValueError("median_columns: no values")
-    half = n // 2
-    if n % 2:
-        return np.partition(a, half, axis=0)[half]
-    part = np.partition(a, (half - 1, half), axis=0)
-    return (part[half - 1] + part[half]) / 2
+    # Column by column: a partition along axis 0 of an (n, k) array strides through memory.
+    return np.array([median(a[:, j]) for j in range(a.shape[1])], dtype=a.dtype)

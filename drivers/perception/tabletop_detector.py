@@ -61,7 +61,7 @@ class TabletopDetector:
             return []
         intr = frame.intrinsics
         s = self.step_px
-        z = frame.depth_m[::s, ::s]
+        z = np.ascontiguousarray(frame.depth_m[::s, ::s])  # strided views made every pass below 2x slower
         plane = self.plane
         if plane is None:
             stride = max(1, int(math.sqrt(z.size / 5000.0)))
@@ -79,8 +79,8 @@ class TabletopDetector:
         mask = (z > 0) & (h > self.min_height_m) & (h < self.max_height_m)
         # Cut depth discontinuities so objects overlapping in the image stay apart.
         jump = np.zeros_like(mask)
-        jump[:, 1:] |= np.abs(np.diff(z, axis=1)) > self.depth_jump_m
-        jump[1:, :] |= np.abs(np.diff(z, axis=0)) > self.depth_jump_m
+        jump[:, 1:] |= cv2.absdiff(z[:, 1:], z[:, :-1]) > self.depth_jump_m
+        jump[1:, :] |= cv2.absdiff(z[1:], z[:-1]) > self.depth_jump_m
         mask &= ~jump
         mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         # BBDT (CCL_GRANA): the same labels as the default (Spaghetti) and, measured on this

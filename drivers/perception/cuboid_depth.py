@@ -91,8 +91,12 @@ def fit_plane_ransac(
     inl = points[np.abs(points @ normals[best] + offsets[best]) < threshold_m]
     if len(inl) < 3:
         return None
-    c = inl.mean(axis=0)
-    normal = np.linalg.svd(inl - c, full_matrices=False)[2][2]
+    # The normal is the scatter matrix's least eigenvector: the same as the SVD of the centred
+    # inliers up to rounding, at half its cost; column means for the same reason (axis-0 means
+    # of an (n, 3) array stride through memory).
+    c = np.array([inl[:, 0].mean(), inl[:, 1].mean(), inl[:, 2].mean()])
+    d = inl - c
+    normal = np.linalg.eigh(d.T @ d)[1][:, 0]
     offset = -float(normal @ c)
     if offset < 0:  # camera on the positive side
         normal, offset = -normal, -offset

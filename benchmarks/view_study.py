@@ -103,6 +103,11 @@ class Row:
     centres_xy_m: list[list[float]] | None = None  # each sample's footprint centre, global frame
     occluded_fraction: float | None = None  # share of the frames flagged occluded or truncated
     target_offset_m: float | None = None  # the samples' median centre from the true target centre
+    # The confident tree's grasp: from its own verdict's estimate (view_estimate: the samples its
+    # robust covariance kept), which differs from the paper's mean of every sample when the rule
+    # left outliers out. None: the rule was undecided (the tree would have collected more).
+    success_confident: bool | None = None
+    centre_err_confident_m: float | None = None
 
 
 def paper_d(samples_m: np.ndarray, primitive: str) -> float:
@@ -187,6 +192,11 @@ def visit(
             monitor.driver.camera_to_base()
         )
         estimate = frames.cuboid_from_camera(cuboid, T_cG, batch.observer_pose.frame_id)
+        estimate_c = None
+        if verdict_c is not None and not verdict_c.kept.all():
+            estimate_c = frames.cuboid_from_camera(
+                view_estimate(batch, verdict_c), T_cG, batch.observer_pose.frame_id
+            )
         centres_g = np.array([frames.apply(T_cG, np.asarray(c)) for c in batch.centres_m])
         # Global yaws of the samples: the camera's heading plus each sample's yaw is close
         # enough for a spread (the cuboid's yaw is about the support normal).
@@ -196,14 +206,18 @@ def visit(
         mx, my = np.median(centres_g[:, :2], axis=0)
     finally:
         monitor.close()
-    manipulator = lab.manipulator(world, 20.0)
-    try:
-        grasp = gbv.grasp_from(lab, world, manipulator, estimate)
-    finally:
-        manipulator.close()
+    grasp = _grasp(gbv, lab, world, estimate)
     t = lab.truth
     short = min(t.length_m, t.width_m)
     dx, dy = estimate.centre.x_m - t.x_m, estimate.centre.y_m - t.y_m
+    success_c, err_c = None, None
+    if verdict_c is not None:
+        if estimate_c is None:  # the rule kept every sample: the paper's estimate, the same grasp
+            success_c, err_c = bool(grasp.success), float(math.hypot(dx, dy))
+        else:  # a fresh world: the first grasp moved the object
+            world_c = gbv.InProcessWorld(gbv.build_world(lab.scene))
+            success_c = bool(_grasp(gbv, lab, world_c, estimate_c).success)
+            err_c = float(math.hypot(estimate_c.centre.x_m - t.x_m, estimate_c.centre.y_m - t.y_m))
     return Row(
         scene,
         seed,
@@ -225,7 +239,17 @@ def visit(
         centres_g[:, :2].tolist(),
         occluded,
         float(math.hypot(mx - lab.truth.x_m, my - lab.truth.y_m)),
+        success_c,
+        err_c,
     )
+
+
+def _grasp(gbv, lab, world, estimate):
+    manipulator = lab.manipulator(world, 20.0)
+    try:
+        return gbv.grasp_from(lab, world, manipulator, estimate)
+    finally:
+        manipulator.close()
 
 
 # --------------------------------------------------------------------------- analysis (pure)
@@ -301,17 +325,19 @@ def analyse(
             fig[f"spearman_{err}"] = bootstrap(rho, rows, reps)
         out[name] = fig
 
-    def held(subset: list[dict]) -> dict:
-        k = sum(r["success"] for r in subset)
+    def held(subset: list[dict], key: str = "success") -> dict:
+        k = sum(_outcome(r, key) for r in subset)
         return {"n": len(subset), "successes": k, "rate": wilson(k, len(subset))}
 
     out["D above threshold"] = held([r for r in rows if r["_d"] >= threshold])
     out["D below threshold"] = held([r for r in rows if r["_d"] < threshold])
-    out["confident above"] = held([r for r in rows if r["confident"] == "above"])
-    out["confident not above"] = held([r for r in rows if r["confident"] != "above"])
+    # The confident rule's rows count the grasps from its own estimate.
+    sc = "success_confident"
+    out["confident above"] = held([r for r in rows if r["confident"] == "above"], sc)
+    out["confident not above"] = held([r for r in rows if r["confident"] != "above"], sc)
     if all(r.get("occluded_fraction") is not None for r in rows):
-        out["confident certified"] = held([r for r in rows if certified(r)])
-        out["confident not certified"] = held([r for r in rows if not certified(r)])
+        out["confident certified"] = held([r for r in rows if certified(r)], sc)
+        out["confident not certified"] = held([r for r in rows if not certified(r)], sc)
     if g_threshold is not None:
         out["G above threshold"] = held([r for r in rows if r["g_grasp"] >= g_threshold])
         out["G below threshold"] = held([r for r in rows if r["g_grasp"] < g_threshold])
@@ -322,6 +348,13 @@ def analyse(
             [r for r in rows if r["target_offset_m"] <= MAX_TARGET_OFFSET_M]
         )
     return out
+
+
+def _outcome(row: dict, key: str) -> bool:
+    """The row's grasp by ``key``; rows recorded before the confident grasp, or where its rule was
+    undecided, have only the paper's."""
+    value = row.get(key)
+    return bool(row["success"] if value is None else value)
 
 
 def certified(row: dict) -> bool:
@@ -473,7 +506,13 @@ def main(argv: list[str] | None = None) -> int:
                 f"D {r.d_paper:9.3g} {d_unit(r.primitive)} G {r.g_grasp:9.3g} {r.confident:9s} "
                 f"grasp {'held' if r.success else 'MISSED'} "
                 f"centre {100 * r.centre_err_m:5.2f} cm yaw {math.degrees(r.yaw_err_rad):6.1f} deg "
-                f"short edge {100 * r.short_edge_err_m:+5.2f} cm",
+                f"short edge {100 * r.short_edge_err_m:+5.2f} cm"
+                + (
+                    f"; confident's own estimate: {'held' if r.success_confident else 'MISSED'}, "
+                    f"centre {100 * r.centre_err_confident_m:5.2f} cm"
+                    if r.centre_err_confident_m is not None and r.centre_err_confident_m != r.centre_err_m
+                    else ""
+                ),
                 flush=True,
             )
         if a.out:  # as it goes: an interrupted study keeps the views it measured

@@ -30,6 +30,22 @@ def test_wilson_interval_covers_the_proportion_and_stays_in_0_1():
     assert wilson(0, 10)[0] == pytest.approx(0.0, abs=1e-12) and wilson(10, 10)[1] == pytest.approx(1.0)
 
 
+def test_the_confident_rules_rows_count_the_grasp_from_its_own_estimate():
+    # A view whose paper estimate (every sample) missed while the confident rule's (its robust
+    # support) held: the confident rows count it held, the paper's D rows missed.
+    base = {"n": 40, "d_paper": 1e7, "g_grasp": 1.0, "centre_err_m": 0.01, "yaw_err_rad": 0.01}
+    base.update(short_edge_err_m=0.001, centre_err_xy_m=[0.01, 0.0], scene="clear", seed=0, alpha_deg=0.0)
+    rows = [
+        {**base, "confident": "above", "success": False, "success_confident": True},
+        {**base, "confident": "above", "success": True, "success_confident": None},  # undecided: paper's
+        {**base, "confident": "below", "success": True, "success_confident": False},
+    ]
+    a = analyse(rows, threshold=1.0, reps=10)
+    assert a["confident above"]["successes"] == 2
+    assert a["confident not above"]["successes"] == 0
+    assert a["D above threshold"]["successes"] == 2
+
+
 def test_grasp_criterion_is_zero_for_a_view_that_fails_the_visibility_check():
     rng = np.random.default_rng(0)
     s = np.abs(rng.normal([0.08, 0.07, 0.125], 0.001, (50, 3)))

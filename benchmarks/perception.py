@@ -8,9 +8,12 @@ cuboid fit and the monocular fit, and the frames per second of the depth and mon
 The machine may be shared, so times are process CPU time (``time.process_time``: every thread
 of this process, librealsense's included), the median over the runs, with one thread for
 OpenCV, OpenMP and BLAS (set here before numpy loads) and the process pinned to one core.
-Contention still inflates CPU time (caches, memory bandwidth), so a fixed reference workload
-(a 848x480 Gaussian blur and deprojection, numpy/OpenCV) is timed in the same run and every
-chain is also printed in units of it: that ratio is what to compare between machines and runs.
+Contention still inflates CPU time (caches, memory bandwidth), and a shared VM's speed drifts
+by 2-3x between minutes, so a fixed reference workload (a 848x480 Gaussian blur and
+deprojection, numpy/OpenCV) is timed in turn with the chains, round by round, and every chain is
+also printed in units of it (the median of its per-round ratios): that ratio is what to compare
+between machines and runs. The frames per second are medians over the rounds, with their
+interquartile range at 848x480.
 """
 
 from __future__ import annotations

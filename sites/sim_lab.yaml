@@ -51,6 +51,7 @@ calibration:
   # loaded machine (the world's snapshot timed out); they are left out.
   d_threshold_cm6: 6.31e+6  # the sign makes it a number in YAML 1.1 readers too (PyYAML), not only 1.2 (editors)
   tail_kappa: 0.257
+  cuboid_method: depth  # the monitor's method these figures were measured with (runs check it)
 # The simulated perception chain runs at 3-15 frames/s on a shared 2-core machine (a D435 gives
 # 30): a 1000-sample view can take 5-6 minutes there, beyond the 300 s default.
 command_timeouts_s: {collect_shape_samples: 1200.0}

@@ -1,14 +1,19 @@
 """The preliminary evaluation: D at a few views and a suggested threshold."""
 
 import dataclasses
+import json
 import re
+from pathlib import Path
 
 import pytest
+import yaml
 
 from behaviours.viewpoint.view_record import ViewRecord, ViewStatistics
 from orchestrator.cli.main import main
+from orchestrator.errors import UserError
 from orchestrator.runs.calibrate import (
     DEFAULT_POLICY_TREE,
+    read_calibration,
     suggest_pooled_threshold,
     suggest_tail_kappa,
     suggest_threshold,
@@ -74,7 +79,9 @@ def test_calibrate_on_the_stub_world_prints_views_and_a_suggestion(tmp_path, cap
     )
     assert "d_threshold_cm6:" in out and "# for cooperative_pick_place.xml node 'find_view'" in out
     # The camera's tails are measured on the same long views and go to the site with the threshold.
-    assert re.search(r"calibration: \{d_threshold_cm6: [0-9.e+]+, tail_kappa: [0-9.e+-]+\}", out)
+    assert re.search(
+        r"calibration: \{d_threshold_cm6: [0-9.e+]+, tail_kappa: [0-9.e+-]+, cuboid_method: depth\}", out
+    )
     assert 'covariance="robust"' in (tmp_path / "cal" / "calibrate.xml").read_text()
     assert (tmp_path / "cal" / "calibrate.xml").exists() and (tmp_path / "cal" / "d_by_view.png").exists()
     assert "spotter calibrate:" not in out  # progress goes to stderr, results to stdout
@@ -207,3 +214,40 @@ def test_pooling_a_directory_that_is_not_a_calibration_names_the_file(tmp_path, 
 def test_seeds_place_the_object_only_in_a_simulated_or_stub_world(capsys):
     assert main(["calibrate", "--site", "sites/sim_lab.yaml", "--seeds", "1-2"]) == 2
     assert "--seeds" in capsys.readouterr().err
+
+
+def _site_with_monocular_monitor(tmp_path: Path) -> Path:
+    site = yaml.safe_load(Path("sites/sim_lab.yaml").read_text())
+    site["robots"]["monitor"]["perception"] = {"cuboid_method": "monocular"}
+    path = tmp_path / "site.yaml"
+    path.write_text(yaml.safe_dump(site))
+    return path
+
+
+def test_a_run_is_refused_when_the_threshold_was_calibrated_with_another_cuboid_method(tmp_path, capsys):
+    site = _site_with_monocular_monitor(tmp_path)  # still calibration.cuboid_method: depth
+    args = [
+        "run",
+        "--stub",
+        "--site",
+        str(site),
+        "trees/cooperative_pick_place.xml",
+        "--record",
+        str(tmp_path / "r"),
+    ]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert (
+        f"{site}:robots.monitor.perception.cuboid_method: is 'monocular', but calibration.cuboid_method"
+        in err
+    )
+    assert "Traceback" not in err
+
+
+def test_calibrate_records_the_cuboid_method_and_refuses_to_pool_views_of_another(tmp_path, capsys):
+    assert main(["calibrate", "--stub", "--samples", "100", "--record", str(tmp_path / "a")]) == 0
+    summary = tmp_path / "a" / "calibration.json"
+    assert json.loads(summary.read_text())["cuboid_method"] == "depth"
+    assert read_calibration(tmp_path / "a", "depth")  # the same method pools
+    with pytest.raises(UserError, match="views measured with the 'depth' method cannot be pooled"):
+        read_calibration(tmp_path / "a", "monocular")

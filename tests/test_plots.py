@@ -1,11 +1,18 @@
 """Figures: wrapped angles, colours that match the drawn threshold, the rule stated, a map in every record."""
 
 import json
+import warnings
 
 import pytest
 
 from orchestrator.cli.main import main
-from orchestrator.records.figures import decision_rule_text, plot_map, view_positions, wrap_angles_deg
+from orchestrator.records.figures import (
+    decision_rule_text,
+    plot_d_by_view,
+    plot_map,
+    view_positions,
+    wrap_angles_deg,
+)
 from orchestrator.runs.calibrate import judged_against
 from tests.stub_tree import PAPER_TREE
 
@@ -27,6 +34,18 @@ def test_calibration_colours_come_from_the_suggested_threshold_not_the_trees():
     judged = judged_against({"viewpoints": views, "view_search": {"threshold": 1e300}}, 1e6)
     assert [v["decision"] for v in judged["viewpoints"]] == ["below", "above"]
     assert judged["view_search"]["threshold"] == 1e6
+
+
+def test_the_calibration_trees_never_passed_threshold_is_not_drawn(tmp_path):
+    # Its 1e300 on a log axis overflowed matplotlib (a RuntimeWarning on every calibration).
+    views = [
+        {"alpha_deg": a, "n_samples": 10, "d_optimality": d, "decision": "below"}
+        for a, d in ((0, 1e5), (30, 3e6))
+    ]
+    report = {"viewpoints": views, "view_search": {"threshold": 1e300, "decision_rule": "point"}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert plot_d_by_view(report, tmp_path / "d.png").exists()
 
 
 def test_legend_states_the_sequential_rule_and_its_indifference_zone():

@@ -570,8 +570,9 @@ def _run(args: argparse.Namespace) -> int:
     record = args.record or _new_record_dir(time.strftime("%Y%m%d-%H%M%S"))
     # Load (and check) the tree before opening any session, so file mistakes exit 2 at once.
     tree = load_run_tree(args.tree, site, args.main, _leaves(args))
-    from orchestrator.runs.calibrate import uncalibrated_tails_warning
+    from orchestrator.runs.calibrate import check_threshold_method, uncalibrated_tails_warning
 
+    check_threshold_method(site, args.site or SIM_LAB)
     if warning := uncalibrated_tails_warning(args.tree, site.calibration.tail_kappa):
         print(f"spotter: warning: {warning}", file=sys.stderr)
     raise_on_stop_signals()
@@ -680,7 +681,8 @@ def _calibrate(args: argparse.Namespace) -> int:
             str(args.site or SIM_LAB), "robots", "no robot with role 'monitor' to evaluate views with"
         )
     policy, policy_source = tree_policy(args.policy_tree or DEFAULT_POLICY_TREE, args.policy_node)
-    pooled = {name: views for record in args.pool for name, views in read_calibration(record).items()}
+    method = site.robots[monitors[0]].perception.cuboid_method
+    pooled = {name: views for record in args.pool for name, views in read_calibration(record, method).items()}
     record = args.record or _new_record_dir(f"calibrate-{time.strftime('%Y%m%d-%H%M%S')}")
     record.mkdir(parents=True, exist_ok=True)
     seeds = args.seeds if args.seeds is not None else [args.seed]
@@ -728,11 +730,17 @@ def _calibrate(args: argparse.Namespace) -> int:
     )
     print(
         "put it in the site file:  calibration: "
-        f"{{d_threshold_cm6: {threshold:.3g}, tail_kappa: {kappa:.3g}}}"
+        f"{{d_threshold_cm6: {threshold:.3g}, tail_kappa: {kappa:.3g}, cuboid_method: {method}}}"
         f"  # for {policy_source}: {measured}"
     )
     summary = write_calibration(
-        record, all_placements, threshold_cm6=threshold, why=why, tail_kappa=kappa, policy=measured
+        record,
+        all_placements,
+        threshold_cm6=threshold,
+        why=why,
+        tail_kappa=kappa,
+        policy=measured,
+        cuboid_method=method,
     )
     for name in placements:  # each evaluation's figure, its views judged against the suggestion
         _plots(judged_against(reports[name], threshold), records[name])

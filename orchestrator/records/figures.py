@@ -99,7 +99,9 @@ def plot_d_by_view(report: dict, path: Path, *, title: str = "") -> Path:
     degenerate = [v for v in all_views if is_degenerate(v)]
     for v in degenerate:
         ax.axvline(wrap_angles_deg([v["alpha_deg"]])[0], color="grey", linestyle=":", linewidth=1)
-    if threshold:
+    # `spotter calibrate` sweeps with threshold 1e300 so that no view passes: no line to draw (and
+    # matplotlib's log axis overflows on it). A site's threshold is at most 1e30 (its schema).
+    if threshold and threshold <= 1e30:
         ax.axhline(threshold, color="black", linestyle="--", label=f"threshold {threshold:.3g} cm$^{{-6}}$")
         x = search.get("indifference") or 1.0
         if search.get("decision_rule") == "sequential" and x > 1:

@@ -190,6 +190,29 @@ def uncalibrated_tails_warning(tree_path: str | Path, tail_kappa: float | None) 
     return ""
 
 
+def check_threshold_method(site, site_path: str | Path) -> None:
+    """Refuse a site whose threshold was calibrated with another cuboid method than its monitor
+    uses: on the simulated D435 the depth method's D at clear views is 1e5-1e7 cm^-6 and the
+    monocular method's 1e9-1e12 (issue 20's view study), so the threshold would decide nothing.
+
+    Raises:
+        UserError: naming the monitor's ``perception.cuboid_method`` key.
+    """
+    calibrated = site.calibration.cuboid_method
+    if calibrated is None:
+        return
+    for name, robot in site.robots.items():
+        method = robot.perception.cuboid_method
+        if robot.role == "monitor" and method != calibrated:
+            raise UserError(
+                str(site_path),
+                f"robots.{name}.perception.cuboid_method",
+                f"is '{method}', but calibration.cuboid_method says the threshold was measured with "
+                f"'{calibrated}'; run `spotter calibrate` with this method and put its figures in the "
+                "site file",
+            )
+
+
 def describe_policy(policy: ViewPolicy) -> str:
     """How D is measured, as attributes (the part of the policy a threshold depends on)."""
     return " ".join(f"{p}={_xml_value(getattr(policy, POLICY_PORTS[p]))}" for p in MEASURE_PORTS)
@@ -287,6 +310,7 @@ def write_calibration(
     why: str,
     tail_kappa: float,
     policy: str,
+    cuboid_method: str = "depth",
 ) -> Path:
     """The evaluation's outcome beside its run records: every placement's views and the
     suggestion, so a later calibration can pool them (``--pool``)."""
@@ -298,6 +322,7 @@ def write_calibration(
                 "why": why,
                 "tail_kappa": tail_kappa,
                 "policy": policy,
+                "cuboid_method": cuboid_method,
                 "placements": {name: [v.to_json() for v in views] for name, views in placements.items()},
             },
             indent=1,
@@ -306,19 +331,28 @@ def write_calibration(
     return path
 
 
-def read_calibration(record: Path) -> dict[str, list[ViewRecord]]:
+def read_calibration(record: Path, cuboid_method: str | None = None) -> dict[str, list[ViewRecord]]:
     """The views of an earlier calibration record, by placement (named after the record).
 
     Reads its ``calibration.json`` or, for a record of one evaluation only, its
     ``report.json``'s viewpoints.
 
     Raises:
-        UserError: no such record, or a file that is not a calibration's.
+        UserError: no such record, a file that is not a calibration's, or one whose views were
+            measured with another cuboid method than ``cuboid_method`` (their D cannot be pooled).
     """
     summary, report = record / CALIBRATION_FILE, record / "report.json"
     path = summary if summary.exists() else report
     try:
         data = json.loads(path.read_text())
+        recorded = data.get("cuboid_method") if path == summary else None  # older records: unknown
+        if cuboid_method is not None and recorded is not None and recorded != cuboid_method:
+            raise UserError(
+                str(path),
+                "cuboid_method",
+                f"views measured with the '{recorded}' method cannot be pooled with the monitor's "
+                f"'{cuboid_method}' (their D differ by orders of magnitude)",
+            )
         if path == summary:
             placements = {f"{record.name} {name}": views for name, views in data["placements"].items()}
         else:

@@ -176,6 +176,14 @@ class CalibrationConfig(_Strict):
     """Thresholds found by the preliminary evaluation (``spotter calibrate``)."""
 
     d_threshold_cm6: float = Field(1.0e6, gt=0, le=1e30, description="D-optimality threshold, cm^-6.")
+    cuboid_method: Literal["depth", "monocular"] | None = Field(
+        None,
+        description=(
+            "The monitor's cuboid method the threshold was measured with (`spotter calibrate` says "
+            "it). A run whose monitor uses another is refused: the methods' D differ by orders of "
+            "magnitude. Unset: not checked."
+        ),
+    )
     tail_kappa: float | None = Field(
         None,
         ge=0,

@@ -78,10 +78,14 @@ _EDGE_FACES = np.array(
 def _solve_along(p0: np.ndarray, d: np.ndarray, coord: np.ndarray, axis: int) -> np.ndarray:
     """Length l with the projection of p0 + l d at normalised image coordinate ``coord`` on
     ``axis`` (0 = x, 1 = y): p_axis = coord * p_z, linear in l."""
+    return _solve_along_xyz(p0[..., axis], p0[..., 2], d[..., axis], d[..., 2], coord)
+
+
+def _solve_along_xyz(p_axis, p_z, d_axis, d_z, coord) -> np.ndarray:
+    """:func:`_solve_along` on the coordinates (arrays that broadcast): the proposal grid keeps
+    one array per coordinate."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        num = coord * p0[..., 2] - p0[..., axis]
-        den = d[..., axis] - coord * d[..., 2]
-        length = num / den
+        length = (coord * p_z - p_axis) / (d_axis - coord * d_z)
     return np.where(np.isfinite(length) & (length > 0), length, np.inf)
 
 
@@ -254,24 +258,36 @@ def shading_contrast(image: np.ndarray, rows: np.ndarray, inset_px: float = 1.5)
         rows: (k, 3) rows of the object: row, left and right x (:attr:`Outline.rows`), pixels.
         inset_px: Pixels left out next to the outline (mixed with the background).
     """
-    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
-    grey = grey.astype(np.float64)
-    res, diffs = [], []
-    for r, xl, xr in rows:
-        a, b = int(math.ceil(xl + inset_px)), int(math.floor(xr - inset_px)) + 1
-        if b - a < 8 or int(r) + 1 >= grey.shape[0]:
-            continue
-        g = grey[int(r), a:b]
-        n = len(g)
-        c1, c2 = np.cumsum(g), np.cumsum(g * g)
-        k = np.arange(1, n)
-        sse_l = c2[k - 1] - c1[k - 1] ** 2 / k
-        sse_r = (c2[-1] - c2[k - 1]) - (c1[-1] - c1[k - 1]) ** 2 / (n - k)
-        res.append(math.sqrt(max(float((sse_l + sse_r).min()), 0.0) / n))
-        diffs.append(np.abs(grey[int(r) + 1, a:b] - g))
-    if not res:
+    # All rows at once, each padded to the longest (a loop over the rows was ~10 numpy calls
+    # a row); the cumulative sums of a row's own samples come out the same with the padding
+    # after them. Grey levels only of the rows' bounding box (cvtColor is per pixel).
+    rows = np.asarray(rows, float).reshape(-1, 3)
+    r = rows[:, 0].astype(int)
+    a = np.ceil(rows[:, 1] + inset_px).astype(int)
+    n = np.floor(rows[:, 2] - inset_px).astype(int) + 1 - a
+    use = (n >= 8) & (r + 1 < image.shape[0])
+    if not use.any():
         return math.nan
-    sigma = max(float(np.median(np.concatenate(diffs))) / (0.6745 * math.sqrt(2.0)), 0.5)
+    r, a, n = r[use], a[use], n[use]
+    r0, c0 = int(r.min()), int(a.min())
+    crop = image[r0 : int(r.max()) + 2, c0 : int((a + n).max())]
+    grey = (cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else crop).astype(np.float64)
+    L = int(n.max())
+    j = np.arange(L)
+    inside = j < n[:, None]
+    cols = np.minimum(a[:, None] - c0 + j, grey.shape[1] - 1)
+    g = np.where(inside, grey[(r - r0)[:, None], cols], 0.0)
+    c1, c2 = np.cumsum(g, axis=1), np.cumsum(g * g, axis=1)
+    last = (np.arange(len(n)), n - 1)
+    k = j[1:]
+    nk = n[:, None] - k
+    with np.errstate(divide="ignore", invalid="ignore"):  # splits beyond a row's end, masked
+        sse_l = c2[:, :-1] - c1[:, :-1] ** 2 / k
+        sse_r = (c2[last][:, None] - c2[:, :-1]) - (c1[last][:, None] - c1[:, :-1]) ** 2 / nk
+        sse = np.where(nk > 0, sse_l + sse_r, np.inf).min(axis=1)
+    res = np.sqrt(np.maximum(sse, 0.0) / n)
+    diffs = np.abs(grey[(r - r0 + 1)[:, None], cols] - g)[inside]
+    sigma = max(float(np.median(diffs)) / (0.6745 * math.sqrt(2.0)), 0.5)
     return float(np.median(res)) / sigma
 
 
@@ -635,28 +651,35 @@ class MonocularCuboidEstimator:
         Y, C = len(yaws), len(contacts_px)
         h_max = 3.0 * (y2 - y1) / K[1, 1] * float(np.max(B[:, 2]))
         hs = np.linspace(0.005, h_max, self.n_heights)
-        # Broadcast: (Y, C, H, 3)
-        Bb = B[None, :, None, :]
-        aRb, aLb = aR[:, None, None, :], aL[:, None, None, :]
-        hn = hs[None, None, :, None] * n
-        out = []
+        # The (Y, C, H) grid per coordinate (x, y, z arrays that broadcast), not as (Y, C, H, 8, 3)
+        # corners: only the extreme image column of each is needed here, and building, stacking
+        # and projecting all the corners was most of the search's time (the same arithmetic).
+        Bx, By, Bz = (B[None, :, None, j] for j in range(3))  # (1, C, 1)
+        hx, hy, hz = (hs[None, None, :] * n[j] for j in range(3))  # (1, 1, H)
+        fx_, cx_ = K[0, 0], K[0, 2]
+        yi2, hi2 = np.repeat(np.arange(Y), len(hs)), np.tile(np.arange(len(hs)), Y)  # (yaw, height) pairs
+        groups = []
         for variant in (0, 1):
-            first, second = (aRb, aLb) if variant == 0 else (aLb, aRb)
-            edge_first, edge_check = (xn2, x1) if variant == 0 else (xn1, x2)
+            first, second = (aR, aL) if variant == 0 else (aL, aR)
+            f_x, f_y, f_z = (first[:, None, None, j] for j in range(3))  # (Y, 1, 1)
+            s_x, s_y, s_z = (second[:, None, None, j] for j in range(3))
+            edge_first = xn2 if variant == 0 else xn1
             l1 = np.minimum(
-                _solve_along(Bb, first, edge_first, 0), _solve_along(Bb + hn, first, edge_first, 0)
+                _solve_along_xyz(Bx, Bz, f_x, f_z, edge_first),
+                _solve_along_xyz(Bx + hx, Bz + hz, f_x, f_z, edge_first),
             )
             l1 = np.broadcast_to(l1, (Y, C, len(hs)))
-            P0 = Bb + l1[..., None] * first + hn
-            l2 = _solve_along(P0, np.broadcast_to(second, P0.shape), yn1, 1)
-            corners = self._corners(
-                np.broadcast_to(Bb, P0.shape),
-                l1[..., None] * first,
-                l2[..., None] * second,
-                np.broadcast_to(hn, P0.shape),
-            )
-            uv = _project(corners, K)
-            resid = (uv[..., 0].min(-1) - x1) if variant == 0 else (uv[..., 0].max(-1) - x2)
+            l2 = _solve_along_xyz(By + l1 * f_y + hy, Bz + l1 * f_z + hz, s_y, s_z, yn1)
+            with np.errstate(divide="ignore", invalid="ignore"):  # inf lengths of rejected proposals
+                dRx, dRz, dLx, dLz = l1 * f_x, l1 * f_z, l2 * s_x, l2 * s_z
+                bx = [Bx, Bx + dRx, Bx + dRx + dLx, Bx + dLx]  # the corners' order of _corners
+                bz = [Bz, Bz + dRz, Bz + dRz + dLz, Bz + dLz]
+                u = [fx_ * X / Z + cx_ for X, Z in zip(bx + [c + hx for c in bx], bz + [c + hz for c in bz])]
+            extreme = np.minimum if variant == 0 else np.maximum
+            col = u[0]
+            for ui in u[1:]:
+                col = extreme(col, ui)  # propagates NaN as .min/.max do
+            resid = col - x1 if variant == 0 else col - x2
             ok = np.isfinite(l1) & np.isfinite(l2) & np.isfinite(resid)
             resid = np.where(ok, resid, np.nan)
             # First sign change of the residual along h, linear interpolation.
@@ -672,63 +695,54 @@ class MonocularCuboidEstimator:
                 frac = np.clip(np.where(r0 != r1, r0 / (r0 - r1), 0.0), 0, 1)
             h = hs[k] + frac * (hs[1] - hs[0])
             yi, ci = np.nonzero(has)
-            out.append(self._build(B[ci], yi, h[yi, ci], variant, aR, aL, right_first, yaws, edge_first, yn1))
+            groups.append((B[ci], yi, h[yi, ci], variant, edge_first))
             # 2-face configuration: the contact corner's own vertical edge touches the side of
             # the box, so the contact is pinned to the box corner and the free parameter is the
             # height (CubeSLAM samples the top corner for this case).
             Bc = ray_corner = Kinv @ np.array([x1 if variant == 0 else x2, y2, 1.0])
             Bc = ray_corner * (-self.plane.offset_m / float(ray_corner @ n))
-            yi2, hi2 = np.meshgrid(np.arange(Y), np.arange(len(hs)), indexing="ij")
-            out.append(
-                self._build(
-                    np.broadcast_to(Bc, (yi2.size, 3)),
-                    yi2.ravel(),
-                    hs[hi2.ravel()],
-                    variant,
-                    aR,
-                    aL,
-                    right_first,
-                    yaws,
-                    edge_first,
-                    yn1,
-                )
-            )
-        corners = np.concatenate([o[0] for o in out])
-        yaw = np.concatenate([o[1] for o in out])
-        dims = np.concatenate([o[2] for o in out])
-        hh = np.concatenate([o[3] for o in out])
-        uv = _project(corners, K)
-        gap = np.max(
-            np.abs(
-                np.stack(
-                    [
-                        uv[..., 0].min(-1) - x1,
-                        uv[..., 1].min(-1) - y1,
-                        uv[..., 0].max(-1) - x2,
-                        uv[..., 1].max(-1) - y2,
-                    ],
-                    -1,
-                )
-            ),
-            -1,
+            groups.append((np.broadcast_to(Bc, (Y * len(hs), 3)), yi2, hs[hi2], variant, edge_first))
+        # All four groups in one _build call (numpy's per-call cost, not the arithmetic, was
+        # most of four calls on a few hundred proposals each); same order as four calls.
+        corners, yaw, dims, hh, good = self._build(
+            np.concatenate([g[0] for g in groups]),
+            np.concatenate([g[1] for g in groups]),
+            np.concatenate([g[2] for g in groups]),
+            np.concatenate([np.full(len(g[1]), g[3] == 0) for g in groups]),
+            np.concatenate([np.full(len(g[1]), g[4]) for g in groups]),
+            aR,
+            aL,
+            right_first,
+            yaws,
+            yn1,
         )
-        keep = (gap < self.box_tolerance_px) & (corners[..., 2].min(-1) > 0.05)
+        with np.errstate(invalid="ignore"):  # NaN corners of the rejected (not good) ones
+            uv = _project(corners, K)
+            u, v = uv[..., 0], uv[..., 1]
+            gap = np.maximum(
+                np.maximum(np.abs(u.min(-1) - x1), np.abs(v.min(-1) - y1)),
+                np.maximum(np.abs(u.max(-1) - x2), np.abs(v.max(-1) - y2)),
+            )
+            keep = good & (gap < self.box_tolerance_px) & (corners[..., 2].min(-1) > 0.05)
         return corners[keep], yaw[keep], dims[keep], hh[keep]
 
-    def _build(self, Bs, yi, h, variant, aR, aL, right_first, yaws, edge_first, yn1):
+    def _build(self, Bs, yi, h, first_right, edge_first, aR, aL, right_first, yaws, yn1):
         """Corners of the proposals with contacts ``Bs`` (n, 3), yaw indices ``yi`` and heights ``h``:
-        first side from the left/right box edge, second from the top edge."""
+        first side from the left/right box edge (the right one where ``first_right``, at
+        normalised image column ``edge_first``, both (n,)), second from the top edge. Returns
+        corners, yaws, lengths (a, b), heights and which are ``good`` (finite sides)."""
         n = self.plane.normal
         hv = h[:, None] * n
-        f, sd = (aR, aL) if variant == 0 else (aL, aR)
-        fr, sc = f[yi], sd[yi]
+        fr = np.where(first_right[:, None], aR[yi], aL[yi])
+        sc = np.where(first_right[:, None], aL[yi], aR[yi])
         l1 = np.minimum(_solve_along(Bs, fr, edge_first, 0), _solve_along(Bs + hv, fr, edge_first, 0))
         l2 = _solve_along(Bs + l1[:, None] * fr + hv, sc, yn1, 1)
         good = np.isfinite(l1) & np.isfinite(l2)
         corners = self._corners(Bs, l1[:, None] * fr, l2[:, None] * sc, hv)
-        la = np.where(right_first[yi] == (variant == 0), l1, l2)  # length along the yaw axis
-        lb = np.where(right_first[yi] == (variant == 0), l2, l1)
-        return corners[good], yaws[yi][good], np.stack([la, lb], -1)[good], h[good]
+        along = right_first[yi] == first_right
+        la = np.where(along, l1, l2)  # length along the yaw axis
+        lb = np.where(along, l2, l1)
+        return corners, yaws[yi], np.stack([la, lb], -1), h, good
 
     @staticmethod
     def _corners(B, dR, dL, hv):
@@ -782,15 +796,16 @@ class MonocularCuboidEstimator:
             e1, e2 = self.plane.basis()
             mid = 0.5 * (segs[:, :2] + segs[:, 2:])
             seg_ang = np.arctan2(segs[:, 3] - segs[:, 1], segs[:, 2] - segs[:, 0])
-            for j, yw in enumerate(uyaw):
-                a = math.cos(yw) * e1 + math.sin(yw) * e2
-                best = np.full(len(segs), math.pi / 2)
-                for dirn in (a, np.cross(n, a), n):
-                    vp = K @ dirn  # homogeneous vanishing point
-                    vx, vy = vp[0] - mid[:, 0] * vp[2], vp[1] - mid[:, 1] * vp[2]
-                    diff = np.abs((np.arctan2(vy, vx) - seg_ang + math.pi / 2) % math.pi - math.pi / 2)
-                    best = np.minimum(best, diff)
-                ang_err[j] = float((best * seg_len).sum() / seg_len.sum())
+            # All yaws and their three directions at once (U, 3, segments): a loop over them
+            # was ~50 small numpy calls per yaw.
+            a = np.cos(uyaw)[:, None] * e1 + np.sin(uyaw)[:, None] * e2  # (U, 3)
+            dirs = np.stack([a, np.cross(n, a), np.broadcast_to(n, a.shape)], 1)  # (U, 3 dirs, 3)
+            vp = dirs @ K.T  # homogeneous vanishing points
+            vx = vp[..., 0:1] - mid[:, 0] * vp[..., 2:3]
+            vy = vp[..., 1:2] - mid[:, 1] * vp[..., 2:3]
+            diff = np.abs((np.arctan2(vy, vx) - seg_ang + math.pi / 2) % math.pi - math.pi / 2)
+            best = np.minimum(diff.min(1), math.pi / 2)
+            ang_err = (best * seg_len).sum(-1) / seg_len.sum()
         ang = ang_err[inv]
         skew = np.maximum(dims.max(-1) / np.maximum(dims.min(-1), 1e-6) - self.max_skew, 0.0)
         dn = dist_err / max(float(dist_err.max()), 1e-9)

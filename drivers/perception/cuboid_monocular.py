@@ -297,24 +297,29 @@ def _closest_on_convex(poly: np.ndarray, pts: np.ndarray):
     point on it, and the gradient ``g`` (n, 2) of the distance with respect to that closest
     point (minus the outward unit normal there). Vectorised numpy (cv2.pointPolygonTest takes
     one point per call and gives no closest point)."""
-    ab = np.roll(poly, -1, axis=0) - poly
-    abx, aby = ab[:, 0], ab[:, 1]
-    apx, apy = pts[:, :1] - poly[:, 0], pts[:, 1:] - poly[:, 1]  # (n, m)
+    # Edges by points (m, n), not (n, m): numpy's inner loop runs along the last axis, and
+    # along the few edges it was mostly loop overhead (the same arithmetic either way).
+    ab = np.concatenate((poly[1:], poly[:1])) - poly  # np.roll(poly, -1, 0) - poly, less overhead
+    abx, aby = ab[:, 0:1], ab[:, 1:2]  # (m, 1)
+    apx, apy = pts[:, 0] - poly[:, 0:1], pts[:, 1] - poly[:, 1:2]  # (m, n)
     t = np.clip((apx * abx + apy * aby) / np.maximum(abx * abx + aby * aby, 1e-12), 0.0, 1.0)
     ox, oy = apx - t * abx, apy - t * aby  # closest point -> point, per edge
-    k = np.argmin(ox * ox + oy * oy, axis=1)
-    rows = np.arange(len(pts))
-    okx, oky, tk = ox[rows, k], oy[rows, k], t[rows, k]
+    k = np.argmin(ox * ox + oy * oy, axis=0)
+    cols = np.arange(len(pts))
+    okx, oky, tk = ox[k, cols], oy[k, cols], t[k, cols]
     d = np.sqrt(okx * okx + oky * oky)
-    orient = math.copysign(1.0, -float(np.sum(abx * (poly[:, 1] + 0.5 * aby))))  # polygon's turn
-    inside = np.all((abx * apy - aby * apx) * orient >= 0, axis=1)
+    orient = math.copysign(1.0, -float(np.sum(ab[:, 0] * (poly[:, 1] + 0.5 * ab[:, 1]))))  # polygon's turn
+    inside = np.all((abx * apy - aby * apx) * orient >= 0, axis=0)
     sign = np.where(inside, -1.0, 1.0)
     # Outward normal at the closest point: along the offset, or the edge's normal on the edge.
-    e = ab[k] / np.maximum(np.hypot(abx[k], aby[k]), 1e-12)[:, None]
-    edge_out = orient * np.stack([e[:, 1], -e[:, 0]], axis=1)
-    safe = np.maximum(d, 1e-12)
-    out = np.where((d > 1e-9)[:, None], (sign / safe)[:, None] * np.stack([okx, oky], axis=1), edge_out)
-    return sign * d, k, tk, -out
+    abk = ab[k]
+    norm = np.maximum(np.hypot(abk[:, 0], abk[:, 1]), 1e-12)
+    off = d > 1e-9
+    s = sign / np.maximum(d, 1e-12)
+    g = np.empty((len(pts), 2))  # minus the outward normal
+    g[:, 0] = -np.where(off, s * okx, orient * (abk[:, 1] / norm))
+    g[:, 1] = -np.where(off, s * oky, orient * -(abk[:, 0] / norm))
+    return sign * d, k, tk, g
 
 
 def signed_distance_convex(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:

@@ -137,6 +137,16 @@ def _first_peaks(prof: np.ndarray, floor: float, start: np.ndarray | None = None
     return out, i
 
 
+def _channel_norm(g: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last (colour channel) axis, the channels added one after the
+    other as ``.sum(-1)`` adds them: numpy's reduction over an axis of 3 costs ~10x as much."""
+    q = g * g
+    total = q[..., 0]
+    for c in range(1, q.shape[-1]):
+        total = total + q[..., c]
+    return np.sqrt(total)
+
+
 @dataclasses.dataclass(frozen=True)
 class Outline:
     """Sub-pixel edge points of one object in the image (x, y pixels, pixel centres at integers).
@@ -191,7 +201,7 @@ def outline_points(
     gx = cv2.Sobel(crop, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(crop, cv2.CV_32F, 0, 1, ksize=3)
     if crop.ndim == 3:
-        gx, gy = np.sqrt((gx * gx).sum(-1)), np.sqrt((gy * gy).sum(-1))
+        gx, gy = _channel_norm(gx), _channel_norm(gy)
     else:
         gx, gy = np.abs(gx), np.abs(gy)
     lo_x, hi_x = max(1, int(round(x1)) - X1 - search_px), min(X2 - X1 - 1, int(round(x2)) - X1 + search_px)
@@ -721,14 +731,16 @@ class MonocularCuboidEstimator:
             yaws,
             yn1,
         )
-        with np.errstate(invalid="ignore"):  # NaN corners of the rejected (not good) ones
-            uv = _project(corners, K)
-            u, v = uv[..., 0], uv[..., 1]
+        # Projected corners as (8, P) views: the extremes over the 8 corners then run along the
+        # proposals (numpy's inner loop), not 8 at a time; _project's arithmetic.
+        X, Y_, Z = (corners.transpose(1, 0, 2)[..., j] for j in range(3))
+        with np.errstate(divide="ignore", invalid="ignore"):  # NaN corners of the rejected (not good) ones
+            u, v = K[0, 0] * X / Z + K[0, 2], K[1, 1] * Y_ / Z + K[1, 2]
             gap = np.maximum(
-                np.maximum(np.abs(u.min(-1) - x1), np.abs(v.min(-1) - y1)),
-                np.maximum(np.abs(u.max(-1) - x2), np.abs(v.max(-1) - y2)),
+                np.maximum(np.abs(u.min(0) - x1), np.abs(v.min(0) - y1)),
+                np.maximum(np.abs(u.max(0) - x2), np.abs(v.max(0) - y2)),
             )
-            keep = good & (gap < self.box_tolerance_px) & (corners[..., 2].min(-1) > 0.05)
+            keep = good & (gap < self.box_tolerance_px) & (Z.min(0) > 0.05)
         return corners[keep], yaw[keep], dims[keep], hh[keep]
 
     def _build(self, Bs, yi, h, first_right, edge_first, aR, aL, right_first, yaws, yn1):
@@ -787,10 +799,13 @@ class MonocularCuboidEstimator:
         visible = np.einsum("pfk,pfk->pf", fn, fc) < 0
         edge_vis = visible[:, _EDGE_FACES].any(-1)  # (P, 12)
         ts = np.linspace(0.05, 0.95, 10)
-        p0, p1 = uv[:, _EDGES[:, 0]], uv[:, _EDGES[:, 1]]
-        pts = p0[:, :, None, :] + (p1 - p0)[:, :, None, :] * ts[None, None, :, None]  # (P, 12, 10, 2)
-        xi = np.clip(np.rint(pts[..., 0] - X1).astype(int), 0, dist.shape[1] - 1)
-        yi = np.clip(np.rint(pts[..., 1] - Y1).astype(int), 0, dist.shape[0] - 1)
+
+        def along(c):  # (P, 12, 10) samples of one image coordinate along the edges (not (..., 2):
+            c0, c1 = c[:, _EDGES[:, 0]], c[:, _EDGES[:, 1]]  # an inner axis of 2 is slow in numpy)
+            return c0[:, :, None] + (c1 - c0)[:, :, None] * ts
+
+        xi = np.clip(np.rint(along(uv[..., 0]) - X1).astype(int), 0, dist.shape[1] - 1)
+        yi = np.clip(np.rint(along(uv[..., 1]) - Y1).astype(int), 0, dist.shape[0] - 1)
         d = np.minimum(dist[yi, xi], 20.0).mean(-1)  # (P, 12), px
         dist_err = (d * edge_vis).sum(-1) / np.maximum(edge_vis.sum(-1), 1)
         # Line-angle alignment with the vanishing points (a function of yaw only).

@@ -411,18 +411,10 @@ class _Silhouette:
         p = self.o + u * self.e1 + v * self.e2 + sa * (a / 2) * da + sb * (b / 2) * db + z * h * self.n
         if not jac:
             return p
-        d_yaw = sa * (a / 2) * db - sb * (b / 2) * da
-        d = np.stack(
-            [
-                np.broadcast_to(self.e1, p.shape),
-                np.broadcast_to(self.e2, p.shape),
-                d_yaw,
-                sa / 2 * da,
-                sb / 2 * db,
-                z * self.n,
-            ],
-            -1,
-        )
+        d = np.empty(p.shape + (6,))  # filled column by column: np.stack of broadcasts costs more
+        d[..., 0], d[..., 1] = self.e1, self.e2
+        d[..., 2] = sa * (a / 2) * db - sb * (b / 2) * da
+        d[..., 3], d[..., 4], d[..., 5] = sa / 2 * da, sb / 2 * db, z * self.n
         return p, d
 
     def residuals(self, primitive: str, x: np.ndarray, outline: Outline, jac: bool = False):
@@ -634,6 +626,14 @@ class MonocularCuboidEstimator:
         self.restart_scale_px = restart_scale_px
         self.frame_id = frame_id
         self._lsd = cv2.createLineSegmentDetector() if hasattr(cv2, "createLineSegmentDetector") else None
+        self._basis_of: SupportPlane | None = None
+
+    def _basis(self) -> tuple[np.ndarray, np.ndarray]:
+        """``self.plane.basis()``, computed once per plane: it is asked for ~8 times a fit, at
+        ~50 us a call."""
+        if self._basis_of is not self.plane:
+            self._basis_cached, self._basis_of = self.plane.basis(), self.plane
+        return self._basis_cached
 
     # ---- geometry -------------------------------------------------------------------------
     def proposals(
@@ -647,7 +647,7 @@ class MonocularCuboidEstimator:
         """
         x1, y1, x2, y2 = box
         n = self.plane.normal
-        e1, e2 = self.plane.basis()
+        e1, e2 = self._basis()
         Kinv = np.linalg.inv(K)
         xn1, xn2 = (x1 - K[0, 2]) / K[0, 0], (x2 - K[0, 2]) / K[0, 0]
         yn1 = (y1 - K[1, 2]) / K[1, 1]
@@ -813,7 +813,7 @@ class MonocularCuboidEstimator:
         ang_err = np.zeros(len(uyaw))
         if len(segs):
             n = self.plane.normal
-            e1, e2 = self.plane.basis()
+            e1, e2 = self._basis()
             mid = 0.5 * (segs[:, :2] + segs[:, 2:])
             seg_ang = np.arctan2(segs[:, 3] - segs[:, 1], segs[:, 2] - segs[:, 0])
             # All yaws and their three directions at once (U, 3, segments): a loop over them
@@ -840,7 +840,7 @@ class MonocularCuboidEstimator:
         fits the box."""
         cues = self._image_cues(image, box)
         # Camera-facing yaw: the viewing direction through the box centre, in the plane basis.
-        e1, e2 = self.plane.basis()
+        e1, e2 = self._basis()
         ray = np.linalg.inv(K) @ np.array([0.5 * (box[0] + box[2]), box[3], 1.0])
         face = math.atan2(float(ray @ e2), float(ray @ e1))
         k = int(self.yaw_range_rad / self.yaw_step_rad + 1e-9)
@@ -895,7 +895,7 @@ class MonocularCuboidEstimator:
         centre_uv, sd = None, None
         if best:
             corners, angle, dims_ab, h = best[:4]
-            e1, e2 = self.plane.basis()
+            e1, e2 = self._basis()
             footprint = corners[:4].mean(axis=0)
             centre_uv = (float(footprint @ e1), float(footprint @ e2))
         if enough:

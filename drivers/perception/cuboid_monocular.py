@@ -766,9 +766,9 @@ class MonocularCuboidEstimator:
             yaws,
             yn1,
         )
-        # Projected corners as (8, P) views: the extremes over the 8 corners then run along the
+        # Projected corners as (8, P): the extremes over the 8 corners then run along the
         # proposals (numpy's inner loop), not 8 at a time; _project's arithmetic.
-        X, Y_, Z = (corners.transpose(1, 0, 2)[..., j] for j in range(3))
+        X, Y_, Z = corners[..., 0], corners[..., 1], corners[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):  # NaN corners of the rejected (not good) ones
             u, v = K[0, 0] * X / Z + K[0, 2], K[1, 1] * Y_ / Z + K[1, 2]
             gap = np.maximum(
@@ -776,13 +776,13 @@ class MonocularCuboidEstimator:
                 np.maximum(np.abs(u.max(0) - x2), np.abs(v.max(0) - y2)),
             )
             keep = good & (gap < self.box_tolerance_px) & (Z.min(0) > 0.05)
-        return corners[keep], yaw[keep], dims[keep], hh[keep]
+        return corners.transpose(1, 0, 2)[keep], yaw[keep], dims[keep], hh[keep]
 
     def _build(self, Bs, yi, h, first_right, edge_first, aR, aL, right_first, yaws, yn1):
         """Corners of the proposals with contacts ``Bs`` (n, 3), yaw indices ``yi`` and heights ``h``:
         first side from the left/right box edge (the right one where ``first_right``, at
         normalised image column ``edge_first``, both (n,)), second from the top edge. Returns
-        corners, yaws, lengths (a, b), heights and which are ``good`` (finite sides)."""
+        corners (8, n, 3), yaws, lengths (a, b), heights and which are ``good`` (finite sides)."""
         n = self.plane.normal
         hv = h[:, None] * n
         fr = np.where(first_right[:, None], aR[yi], aL[yi])
@@ -798,9 +798,10 @@ class MonocularCuboidEstimator:
 
     @staticmethod
     def _corners(B, dR, dL, hv):
+        """Corners (8, n, 3), corner first (the search takes extremes over the corners)."""
         with np.errstate(invalid="ignore"):  # inf lengths of rejected proposals
             bottom = [B, B + dR, B + dR + dL, B + dL]
-            return np.stack(bottom + [c + hv for c in bottom], axis=-2)
+            return np.stack(bottom + [c + hv for c in bottom])
 
     # ---- scoring ----------------------------------------------------------------------------
     def _image_cues(self, image: np.ndarray, box):

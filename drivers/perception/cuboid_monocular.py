@@ -62,6 +62,7 @@ import numpy as np
 from drivers.camera_types import RGBDFrame
 from drivers.messages import Detection
 from drivers.perception.cuboid_types import CuboidFit, SupportPlane, make_cuboid
+from drivers.perception.quantiles import median, percentiles
 from drivers.perception.robust_fit import soft_l1_fit
 
 # Edges as corner index pairs (corners: bottom 0-3 = B, B+aR, B+aR+aL, B+aL; top 4-7 likewise).
@@ -253,41 +254,6 @@ def outline_points(
     return Outline(np.concatenate([row_pts, col_pts]) + off, inner + off, rows_a)
 
 
-def _median(a: np.ndarray) -> float:
-    """``np.median`` of a 1-D array (the middle value, or the mean of the two middle ones), by
-    np.partition: np.median's own overhead (~50 us a call) is more than the work on the few
-    hundred values here."""
-    a = np.asarray(a, float).ravel()
-    n = len(a)
-    if n == 0 or np.isnan(a).any():
-        return math.nan
-    h = n // 2
-    if n % 2:
-        return float(np.partition(a, h)[h])
-    part = np.partition(a, (h - 1, h))
-    return float((part[h - 1] + part[h]) / 2)
-
-
-def _percentiles(a: np.ndarray, q_percent) -> np.ndarray:
-    """``np.percentile(a, q_percent)`` of a 1-D array with numpy's default 'linear' method
-    (index (n - 1) q, interpolated as numpy's ``_lerp``), by one np.partition: np.percentile's
-    own overhead (~50 us a call) is more than the work here."""
-    a = np.asarray(a, float).ravel()
-    n = len(a)
-    q = np.true_divide(np.asarray(q_percent, float), 100)
-    if n == 0 or np.isnan(a).any():
-        return np.full(q.shape, np.nan)
-    virt = (n - 1) * q
-    lo = np.floor(virt)
-    gamma = virt - lo
-    lo_i = np.minimum(lo.astype(np.intp), n - 1)
-    hi_i = np.minimum(lo_i + 1, n - 1)
-    part = np.partition(a, np.unique(np.concatenate((lo_i, hi_i))))
-    below, above = part[lo_i], part[hi_i]
-    diff = above - below
-    return np.where(gamma >= 0.5, above - diff * (1 - gamma), below + diff * gamma)
-
-
 def shading_contrast(image: np.ndarray, rows: np.ndarray, inset_px: float = 1.5) -> float:
     """How far the object's brightness across each row departs from at most two flat faces.
 
@@ -332,8 +298,8 @@ def shading_contrast(image: np.ndarray, rows: np.ndarray, inset_px: float = 1.5)
         sse = np.where(nk > 0, sse_l + sse_r, np.inf).min(axis=1)
     res = np.sqrt(np.maximum(sse, 0.0) / n)
     diffs = np.abs(grey[(r - r0 + 1)[:, None], cols] - g)[inside]
-    sigma = max(_median(diffs) / (0.6745 * math.sqrt(2.0)), 0.5)
-    return _median(res) / sigma
+    sigma = max(median(diffs) / (0.6745 * math.sqrt(2.0)), 0.5)
+    return median(res) / sigma
 
 
 def _closest_on_convex(poly: np.ndarray, pts: np.ndarray):
@@ -380,7 +346,7 @@ def _hull_index(uv: np.ndarray) -> np.ndarray:
 
 def _robust_scale(r: np.ndarray) -> float:
     """Residual scale, pixels: 1.4826 x the median absolute residual."""
-    return float(1.4826 * _median(np.abs(r))) if len(r) else math.inf
+    return float(1.4826 * median(np.abs(r))) if len(r) else math.inf
 
 
 @dataclasses.dataclass(frozen=True)
@@ -551,8 +517,8 @@ class _Silhouette:
         """Closed-form start from the outline's extremes: the ground contact below the middle,
         the radius from the width at that depth, the height from the back rim on the top row."""
         pts, Kinv = outline.points, np.linalg.inv(self.K)
-        x1, x2 = _percentiles(pts[:, 0], [2, 98])
-        y1, y2 = _percentiles(pts[:, 1], [2, 99])
+        x1, x2 = percentiles(pts[:, 0], (2.0, 98.0))
+        y1, y2 = percentiles(pts[:, 1], (2.0, 99.0))
         xc = 0.5 * (x1 + x2)
         ray = Kinv @ np.array([xc, y2, 1.0])
         B = ray * (-self.plane.offset_m / float(ray @ self.n))

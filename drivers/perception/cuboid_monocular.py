@@ -90,6 +90,16 @@ def _solve_along_xyz(p_axis, p_z, d_axis, d_z, coord) -> np.ndarray:
     return np.where(np.isfinite(length) & (length > 0), length, np.inf)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of 3-vectors (broadcast over the leading axes), numpy's products in numpy's
+    order: np.cross's own overhead (~20 us a call) is more than the work on a few yaws."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0], out[..., 1], out[..., 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return out
+
+
 def _project(p: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Pinhole projection of camera-frame points (..., 3) to pixels (..., 2)."""
     z = p[..., 2]
@@ -658,7 +668,7 @@ class MonocularCuboidEstimator:
         B = rays * t[:, None]
         g = B.mean(axis=0) - (B.mean(axis=0) @ n) * n  # viewing direction in the plane
         A = np.cos(yaws)[:, None] * e1 + np.sin(yaws)[:, None] * e2
-        Bd = np.cross(n, A)
+        Bd = _cross(n, A)
         a1 = A * np.where(A @ g >= 0, 1.0, -1.0)[:, None]
         a2 = Bd * np.where(Bd @ g >= 0, 1.0, -1.0)[:, None]
         right_first = a1[:, 0] >= a2[:, 0]
@@ -806,8 +816,12 @@ class MonocularCuboidEstimator:
             c0, c1 = c[:, _EDGES[:, 0]], c[:, _EDGES[:, 1]]  # an inner axis of 2 is slow in numpy)
             return c0[:, :, None] + (c1 - c0)[:, :, None] * ts
 
-        xi = np.clip(np.rint(along(uv[..., 0]) - X1).astype(int), 0, dist.shape[1] - 1)
-        yi = np.clip(np.rint(along(uv[..., 1]) - Y1).astype(int), 0, dist.shape[0] - 1)
+        xi = np.rint(along(uv[..., 0]) - X1).astype(int)
+        yi = np.rint(along(uv[..., 1]) - Y1).astype(int)
+        np.clip(xi, 0, dist.shape[1] - 1, out=xi)  # in place: ~17,000 samples
+        np.clip(yi, 0, dist.shape[0] - 1, out=yi)
+        # dist[yi, xi], not a flat take: the fancy index's memory order sets the order in which
+        # the float32 sums below add up, and the scores are to stay the same to the last bit.
         d = np.minimum(dist[yi, xi], 20.0).mean(-1)  # (P, 12), px
         dist_err = (d * edge_vis).sum(-1) / np.maximum(edge_vis.sum(-1), 1)
         # Line-angle alignment with the vanishing points (a function of yaw only).
@@ -821,7 +835,8 @@ class MonocularCuboidEstimator:
             # All yaws and their three directions at once (U, 3, segments): a loop over them
             # was ~50 small numpy calls per yaw.
             a = np.cos(uyaw)[:, None] * e1 + np.sin(uyaw)[:, None] * e2  # (U, 3)
-            dirs = np.stack([a, np.cross(n, a), np.broadcast_to(n, a.shape)], 1)  # (U, 3 dirs, 3)
+            dirs = np.empty((len(uyaw), 3, 3))  # (U, 3 directions, 3)
+            dirs[:, 0], dirs[:, 1], dirs[:, 2] = a, _cross(n, a), n
             vp = dirs @ K.T  # homogeneous vanishing points
             vx = vp[..., 0:1] - mid[:, 0] * vp[..., 2:3]
             vy = vp[..., 1:2] - mid[:, 1] * vp[..., 2:3]

@@ -330,16 +330,18 @@ def _closest_on_convex(poly: np.ndarray, pts: np.ndarray):
     okx, oky, tk = ox[k, cols], oy[k, cols], t[k, cols]
     d = np.sqrt(okx * okx + oky * oky)
     orient = math.copysign(1.0, -float(np.sum(ab[:, 0] * (poly[:, 1] + 0.5 * ab[:, 1]))))  # polygon's turn
-    inside = np.all((abx * apy - aby * apx) * orient >= 0, axis=0)
+    cross = abx * apy - aby * apx
+    inside = np.all(cross >= 0 if orient > 0 else cross <= 0, axis=0)  # cross * orient >= 0
     sign = np.where(inside, -1.0, 1.0)
-    # Outward normal at the closest point: along the offset, or the edge's normal on the edge.
-    abk = ab[k]
-    norm = np.maximum(np.hypot(abk[:, 0], abk[:, 1]), 1e-12)
+    # Outward normal at the closest point: along the offset, or the edge's normal on the edge
+    # (per edge, then per point: the same quotients).
+    unit = ab / np.maximum(np.hypot(ab[:, 0], ab[:, 1]), 1e-12)[:, None]
+    edge_g = np.stack([-(orient * unit[:, 1]), -(orient * -unit[:, 0])], 1)[k]
     off = d > 1e-9
     s = sign / np.maximum(d, 1e-12)
     g = np.empty((len(pts), 2))  # minus the outward normal
-    g[:, 0] = -np.where(off, s * okx, orient * (abk[:, 1] / norm))
-    g[:, 1] = -np.where(off, s * oky, orient * -(abk[:, 0] / norm))
+    g[:, 0] = np.where(off, -(s * okx), edge_g[:, 0])
+    g[:, 1] = np.where(off, -(s * oky), edge_g[:, 1])
     return sign * d, k, tk, g
 
 
@@ -494,8 +496,16 @@ class _Silhouette:
         x = np.clip(np.asarray(x0, float), np.array(lo) + 1e-6, np.array(hi) - 1e-6)
         used = outline
         for attempt in range(1 if trim is None else 2):
+            seen = []  # (x, residuals) the solver evaluated on all the points
+
+            def fun(p, o=used, seen=seen):
+                r, J = self.residuals(primitive, p, o, jac=True)
+                if o is outline:
+                    seen.append((p, r))
+                return r, J
+
             res = soft_l1_fit(
-                lambda p, o=used: self.residuals(primitive, p, o, jac=True),
+                fun,
                 x,
                 f_scale=f_scale_px,
                 bounds=(np.asarray(lo, float), np.asarray(hi, float)),
@@ -504,7 +514,10 @@ class _Silhouette:
                 xtol=1e-6,
             )
             x = res.x
-            r = self.residuals(primitive, x, outline)
+            # The solution's residuals on all the points, as the solver already had them (one
+            # evaluation less), else computed.
+            r = next((r for p, r in reversed(seen) if np.array_equal(p, x)), None)
+            r = self.residuals(primitive, x, outline) if r is None else r
             scale = _robust_scale(r)
             if attempt == 0 and trim is not None:
                 keep = np.abs(r) <= max(trim * scale, 1.0)

@@ -457,21 +457,31 @@ class _Silhouette:
             zc = p[:, 2:3]
             f = np.array([self.K[0, 0], self.K[1, 1]])[None, :, None]
             duv = f * (dp[:, :2, :] * zc[..., None] - p[:, :2, None] * dp[:, 2:3, :]) / (zc * zc)[..., None]
-        r, J = [], []
+        r = np.zeros(n_all)  # zero where the top face is out of sight: those points say nothing
+        rows, near = [], []  # per set: its rows, and its points' edge end vertices, t and g
+        start = 0
         for pts, verts in sets:
-            if verts is None:  # the top face is out of sight: these points say nothing
-                r.append(np.zeros(len(pts)))
-                J.append(np.zeros((len(pts), len(x))))
-                continue
-            idx = verts[_hull_index(uv[verts])]
-            d, k, t, g = _closest_on_convex(uv[idx], pts)
-            r.append(d)
-            if jac:
-                ia, ib = idx[k], idx[(k + 1) % len(idx)]
-                da = np.einsum("nc,ncp->np", g, duv[ia])
-                db = np.einsum("nc,ncp->np", g, duv[ib])
-                J.append((1 - t)[:, None] * da + t[:, None] * db)
-        return (np.concatenate(r), np.concatenate(J)) if jac else np.concatenate(r)
+            stop = start + len(pts)
+            if verts is not None:
+                idx = verts[_hull_index(uv[verts])]
+                d, k, t, g = _closest_on_convex(uv[idx], pts)
+                r[start:stop] = d
+                rows.append(slice(start, stop))
+                near.append((idx[k], idx[(k + 1) % len(idx)], t, g))
+            start = stop
+        if not jac:
+            return r
+        J = np.zeros((n_all, len(x)))
+        if near:  # the sets' chain rule in one go (numpy's per-call cost, the same arithmetic)
+            ia, ib, t, g = (np.concatenate(c) for c in zip(*near)) if len(near) > 1 else near[0]
+            da = np.einsum("nc,ncp->np", g, duv[ia])
+            db = np.einsum("nc,ncp->np", g, duv[ib])
+            Jn = (1 - t)[:, None] * da + t[:, None] * db
+            if len(rows) == 1 and rows[0] == slice(0, n_all):
+                J = Jn
+            else:
+                J[np.r_[tuple(rows)]] = Jn
+        return r, J
 
     def fit(
         self,

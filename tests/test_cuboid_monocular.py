@@ -3,12 +3,19 @@ cylinder, decided from the image) on noisy frames of the simulated camera chain.
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
 from benchmarks.accuracy import Case, case_frames
 from drivers.perception.cuboid_estimator import make_estimator
-from drivers.perception.cuboid_monocular import MonocularCuboidEstimator, signed_distance_convex
+from drivers.perception.cuboid_monocular import (
+    MonocularCuboidEstimator,
+    _channel_norm,
+    _cross,
+    shading_contrast,
+    signed_distance_convex,
+)
 from sim_stubs.sim.analytic_scene import VGA, Box, frame, gt_detection, mean_corner_error_px, scene_at_range
 
 
@@ -164,3 +171,44 @@ def test_signed_distance_to_a_convex_polygon_is_negative_inside():
     square = np.array([[0.0, 0.0], [0.0, 2.0], [2.0, 2.0], [2.0, 0.0]])
     d = signed_distance_convex(square, np.array([[1.0, 1.0], [3.0, 1.0], [1.0, -0.5]]))
     assert d == pytest.approx([-1.0, 1.0, 0.5])
+
+
+def _shading_by_rows(image, rows, inset_px=1.5):
+    """shading_contrast's definition, row by row (as it was written before it was vectorised)."""
+    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY).astype(np.float64)
+    res, diffs = [], []
+    for r, xl, xr in rows:
+        a, b = int(math.ceil(xl + inset_px)), int(math.floor(xr - inset_px)) + 1
+        if b - a < 8 or int(r) + 1 >= grey.shape[0]:
+            continue
+        g = grey[int(r), a:b]
+        n = len(g)
+        c1, c2 = np.cumsum(g), np.cumsum(g * g)
+        k = np.arange(1, n)
+        sse = (c2[k - 1] - c1[k - 1] ** 2 / k) + ((c2[-1] - c2[k - 1]) - (c1[-1] - c1[k - 1]) ** 2 / (n - k))
+        res.append(math.sqrt(max(float(sse.min()), 0.0) / n))
+        diffs.append(np.abs(grey[int(r) + 1, a:b] - g))
+    sigma = max(float(np.median(np.concatenate(diffs))) / (0.6745 * math.sqrt(2.0)), 0.5)
+    return float(np.median(res)) / sigma
+
+
+def test_shading_contrast_is_the_best_two_level_fit_per_row_over_the_column_noise():
+    # A flat face beside a shaded one, with noise; rows of different lengths, one too short.
+    rng = np.random.default_rng(4)
+    x = np.arange(120)
+    level = np.where(x < 50, 90.0, 60.0 + 80.0 * np.sin(np.clip(x - 50, 0, 60) / 60 * math.pi))
+    grey = np.clip(level[None, :] + rng.normal(0, 2.0, (60, 120)), 0, 255).astype(np.uint8)
+    image = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
+    rows = np.array([[r, 10.4 + r % 7, 100.6 - r % 5] for r in range(5, 50)] + [[52.0, 30.0, 37.0]])
+    assert shading_contrast(image, rows) == _shading_by_rows(image, rows)
+    assert shading_contrast(image, rows[:1]) == _shading_by_rows(image, rows[:1])
+
+
+def test_the_hand_written_cross_product_and_channel_norm_are_numpys_to_the_last_bit():
+    rng = np.random.default_rng(5)
+    for n in (1, 16, 33):
+        a, b = rng.standard_normal(3), rng.standard_normal((n, 3))
+        np.testing.assert_array_equal(_cross(a, b), np.cross(a, b))
+        np.testing.assert_array_equal(_cross(b, a), np.cross(b, a))
+    g = rng.normal(0, 300, (40, 50, 3)).astype(np.float32)
+    np.testing.assert_array_equal(_channel_norm(g), np.sqrt((g * g).sum(-1)))

@@ -477,7 +477,7 @@ class _Silhouette:
             da = np.einsum("nc,ncp->np", g, duv[ia])
             db = np.einsum("nc,ncp->np", g, duv[ib])
             Jn = (1 - t)[:, None] * da + t[:, None] * db
-            if len(rows) == 1 and rows[0] == slice(0, n_all):
+            if len(Jn) == n_all:  # every set in sight: its rows in order are all the rows
                 J = Jn
             else:
                 J[np.r_[tuple(rows)]] = Jn

@@ -738,8 +738,8 @@ class MonocularCuboidEstimator:
             )
             has = change.any(-1)
             k = np.argmax(change, axis=-1)
-            r0 = np.take_along_axis(resid, k[..., None], -1)[..., 0]
-            r1 = np.take_along_axis(resid, k[..., None] + 1, -1)[..., 0]
+            at = k + np.arange(0, resid.size, resid.shape[-1]).reshape(k.shape)  # flat: take_along_axis's
+            r0, r1 = resid.ravel()[at], resid.ravel()[at + 1]  # wrapper costs more than the gather
             with np.errstate(divide="ignore", invalid="ignore"):
                 frac = np.clip(np.where(r0 != r1, r0 / (r0 - r1), 0.0), 0, 1)
             h = hs[k] + frac * (hs[1] - hs[0])

@@ -13,7 +13,8 @@ from benchmarks.view_study import VISIBLE, analyse, auc, grasp_criterion, paper_
 ROWS = Path(__file__).resolve().parent / "data" / "view_study_rows.json"
 # The paper's monocular pipeline on the same scenes: `python -m benchmarks.view_study --seeds
 # 0,1,2,3 --alphas 0:360:30 --samples 40 --targets box --methods monocular`, and `--seeds 0,1
-# --targets bottle`, merged (issue 20, session 28).
+# --targets bottle`, merged (issue 20; regenerated in session 29 with the confident rule's own
+# grasp, every earlier field unchanged).
 MONOCULAR_ROWS = ROWS.with_name("view_study_rows_monocular.json")
 
 
@@ -178,6 +179,9 @@ def test_with_the_papers_monocular_pipeline_the_grasps_that_missed_are_the_low_d
     auc_point, auc_lo, _ = a["D (paper)"]["auc"]
     assert a["views"] - a["successes"] >= 5
     assert auc_point >= 0.85 and auc_lo >= 0.7
-    # ... and the views the confident tree would certify held, with an interval above 0.9.
+    # ... and every view the confident tree would certify held, grasped from its own estimate:
+    # at the bimodal view (clutter seed 3, 180 deg: 12 of 40 fits flipped) the paper's mean of
+    # every sample missed by 1.2 cm and 13 deg.
     certified = a["confident certified"]
-    assert certified["n"] >= 40 and certified["rate"][0] > 0.9
+    assert certified["n"] >= 40 and certified["successes"] == certified["n"]
+    assert certified["rate"][0] > 0.9

@@ -660,14 +660,6 @@ class MonocularCuboidEstimator:
         self.restart_scale_px = restart_scale_px
         self.frame_id = frame_id
         self._lsd = cv2.createLineSegmentDetector() if hasattr(cv2, "createLineSegmentDetector") else None
-        self._basis_of: SupportPlane | None = None
-
-    def _basis(self) -> tuple[np.ndarray, np.ndarray]:
-        """``self.plane.basis()``, computed once per plane: it is asked for ~8 times a fit, at
-        ~50 us a call."""
-        if self._basis_of is not self.plane:
-            self._basis_cached, self._basis_of = self.plane.basis(), self.plane
-        return self._basis_cached
 
     # ---- geometry -------------------------------------------------------------------------
     def proposals(
@@ -681,7 +673,7 @@ class MonocularCuboidEstimator:
         """
         x1, y1, x2, y2 = box
         n = self.plane.normal
-        e1, e2 = self._basis()
+        e1, e2 = self.plane.basis()
         Kinv = np.linalg.inv(K)
         xn1, xn2 = (x1 - K[0, 2]) / K[0, 0], (x2 - K[0, 2]) / K[0, 0]
         yn1 = (y1 - K[1, 2]) / K[1, 1]
@@ -852,7 +844,7 @@ class MonocularCuboidEstimator:
         ang_err = np.zeros(len(uyaw))
         if len(segs):
             n = self.plane.normal
-            e1, e2 = self._basis()
+            e1, e2 = self.plane.basis()
             mid = 0.5 * (segs[:, :2] + segs[:, 2:])
             seg_ang = np.arctan2(segs[:, 3] - segs[:, 1], segs[:, 2] - segs[:, 0])
             # All yaws and their three directions at once (U, 3, segments): a loop over them
@@ -880,7 +872,7 @@ class MonocularCuboidEstimator:
         fits the box."""
         cues = self._image_cues(image, box)
         # Camera-facing yaw: the viewing direction through the box centre, in the plane basis.
-        e1, e2 = self._basis()
+        e1, e2 = self.plane.basis()
         ray = np.linalg.inv(K) @ np.array([0.5 * (box[0] + box[2]), box[3], 1.0])
         face = math.atan2(float(ray @ e2), float(ray @ e1))
         k = int(self.yaw_range_rad / self.yaw_step_rad + 1e-9)
@@ -935,7 +927,7 @@ class MonocularCuboidEstimator:
         centre_uv, sd = None, None
         if best:
             corners, angle, dims_ab, h = best[:4]
-            e1, e2 = self._basis()
+            e1, e2 = self.plane.basis()
             footprint = corners[:4].mean(axis=0)
             centre_uv = (float(footprint @ e1), float(footprint @ e2))
         if enough:

@@ -24,13 +24,18 @@ class SupportPlane:
 
     normal: np.ndarray
     offset_m: float
+    _basis: tuple[np.ndarray, np.ndarray] | None = dataclasses.field(
+        default=None, init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         n = np.asarray(self.normal, dtype=float)
         norm = float(np.linalg.norm(n))
         if not norm > 0:
             raise ValueError("SupportPlane.normal: expected a non-zero 3-vector")
-        object.__setattr__(self, "normal", n / norm)
+        n = n / norm
+        n.setflags(write=False)  # the basis below is cached from it
+        object.__setattr__(self, "normal", n)
         object.__setattr__(self, "offset_m", float(self.offset_m) / norm)
 
     @classmethod
@@ -48,12 +53,18 @@ class SupportPlane:
 
     def basis(self) -> tuple[np.ndarray, np.ndarray]:
         """In-plane axes (e1, e2): e1 is the camera x axis projected on the plane, e2 = n x e1
-        (points away from the camera for a forward-looking camera)."""
-        x = np.array([1.0, 0.0, 0.0]) - self.normal[0] * self.normal
-        if np.linalg.norm(x) < 1e-6:  # camera x parallel to the normal: use the optical axis
-            x = np.array([0.0, 0.0, 1.0]) - self.normal[2] * self.normal
-        e1 = x / np.linalg.norm(x)
-        return e1, np.cross(self.normal, e1)
+        (points away from the camera for a forward-looking camera). Read-only arrays, computed
+        once per plane: a fit asks for them several times, at ~30 us a call."""
+        if self._basis is None:
+            x = np.array([1.0, 0.0, 0.0]) - self.normal[0] * self.normal
+            if np.linalg.norm(x) < 1e-6:  # camera x parallel to the normal: use the optical axis
+                x = np.array([0.0, 0.0, 1.0]) - self.normal[2] * self.normal
+            e1 = x / np.linalg.norm(x)
+            e2 = np.cross(self.normal, e1)
+            for e in (e1, e2):
+                e.setflags(write=False)
+            object.__setattr__(self, "_basis", (e1, e2))
+        return self._basis
 
     def origin(self) -> np.ndarray:
         """The plane point closest to the camera, metres."""

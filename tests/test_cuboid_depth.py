@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from drivers.perception import cuboid_depth as cd
 from drivers.perception.cuboid_depth import DepthCuboidEstimator, fit_plane_ransac
 from drivers.perception.cuboid_estimator import make_estimator
 from sim_stubs.sim.analytic_scene import (
@@ -106,3 +107,34 @@ def test_taller_object_behind_the_box_inside_its_detection_box_is_left_out_of_th
         gt_detection(scene, box, 2),
     )
     assert abs(e.length_m - 0.08) < 0.01 and abs(e.width_m - 0.07) < 0.01 and abs(e.height_m - 0.125) < 0.01
+
+
+def _yaw_of_faces_float64(side_uv):
+    """The yaw search as first written, all in float64 (2 deg steps): the specification of
+    _yaw_of_faces."""
+    pts = side_uv[:: max(1, len(side_uv) // 300)]
+    th = np.arange(0.0, math.pi / 2, math.radians(2.0))
+    c, s = np.cos(th), np.sin(th)
+    a = c[:, None] * pts[:, 0] + s[:, None] * pts[:, 1]
+    b = -s[:, None] * pts[:, 0] + c[:, None] * pts[:, 1]
+    a_ends = np.percentile(a, (2.0, 98.0), axis=1)[..., None]
+    b_ends = np.percentile(b, (2.0, 98.0), axis=1)[..., None]
+    d = np.minimum(np.abs(a - a_ends)[:, None], np.abs(b - b_ends)[None])
+    mid = d.shape[-1] // 2
+    return float(th[int(np.argmin(np.partition(d, mid, axis=-1)[..., mid].min(axis=(0, 1))))])
+
+
+def test_the_yaw_search_picks_exactly_the_yaw_a_float64_search_picks():
+    # Its float32 pre-selection must not change the seed, ties included (points on a coarse grid).
+    rng = np.random.default_rng(7)
+    for trial in range(600):
+        n = int(rng.integers(40, 400))
+        if trial % 2:
+            uv = np.round(rng.uniform(-0.05, 0.05, (n, 2)), 2) + [0.0, 0.8]
+        else:
+            s = rng.uniform(0.0, 0.1, n)
+            faces = np.where((rng.random(n) < 0.5)[:, None], np.c_[s, 0 * s], np.c_[0 * s, s])
+            yaw = rng.uniform(0.0, math.pi / 2)
+            rot = np.array([[math.cos(yaw), math.sin(yaw)], [-math.sin(yaw), math.cos(yaw)]])
+            uv = (faces + rng.normal(0.0, 0.002, (n, 2))) @ rot + [0.0, 0.8]
+        assert cd._yaw_of_faces(uv) == _yaw_of_faces_float64(uv), trial

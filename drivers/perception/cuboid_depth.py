@@ -175,14 +175,25 @@ def _yaw_of_faces(side_uv: np.ndarray, step_rad: float = math.radians(2.0)) -> f
     a_ends = percentiles(a, (2.0, 98.0), axis=1)[..., None]  # (2, k, 1)
     b_ends = percentiles(b, (2.0, 98.0), axis=1)[..., None]
     da, db = np.abs(a - a_ends), np.abs(b - b_ends)  # (2, k, n)
-    d = np.empty((2, 2) + a.shape)  # end pairs; filled pair by pair: a broadcast minimum was 8x slower
+    mid = a.shape[-1] // 2
+    # Each yaw's residual: the median's rank of the distance to the nearer face, the least over
+    # the end pairs. Selected in float32 first (half the float64 partition's cost): rounding to
+    # float32 is monotonic, so a yaw's float32 residual is its float64 one rounded, and the float64
+    # least lies among the yaws that tie for the float32 least. Those few are selected again in
+    # float64, so the yaw is exactly the one the float64 search picks (the first of equals).
+    da32, db32 = da.astype(np.float32), db.astype(np.float32)
+    d = np.empty((2, 2) + a.shape, dtype=np.float32)  # filled pair by pair: a broadcast was 8x slower
     for i in (0, 1):
         for j in (0, 1):
-            np.minimum(da[i], db[j], out=d[i, j])
-    mid = d.shape[-1] // 2
+            np.minimum(da32[i], db32[j], out=d[i, j])
     d.partition(mid, axis=-1)  # in place: d is scratch
-    res = d[..., mid].min(axis=(0, 1))  # the median's rank
-    return float(th[int(np.argmin(res))])
+    res32 = d[..., mid].min(axis=(0, 1))
+    tied = np.flatnonzero(res32 == res32.min())
+    if len(tied) > 1:
+        exact = np.minimum(da[:, None, tied], db[None, :, tied])  # (2, 2, tied, n)
+        exact.partition(mid, axis=-1)
+        tied = tied[[int(np.argmin(exact[..., mid].min(axis=(0, 1))))]]
+    return float(th[int(tied[0])])
 
 
 def _along_ray_residual(p: np.ndarray, ray: np.ndarray, rng_m: np.ndarray) -> np.ndarray:
@@ -356,7 +367,9 @@ class DepthCuboidEstimator:
         split_s = self._split(uv_s, top_s, side_s, counts)
         for yaw0 in _distinct_mod_quarter(yaws, math.radians(0.5)):
             angle = self._refine_yaw(split_s, yaw0, counts, weight=step)
-            _, lo_hi, _, faces = self._sides(split_s, angle, counts, weight=step)
+            _, lo_hi, _, faces = self._sides(
+                split_s, angle, counts, weight=step, refit=False
+            )  # its sides only
             res = _rectangle_residual_m(split_s[1], angle, lo_hi, faces) if side_s.any() else 0.0
             if best is None or res < best[0]:
                 best = (res, angle)

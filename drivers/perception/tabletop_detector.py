@@ -17,7 +17,7 @@ from drivers.camera_types import RGBDFrame
 from drivers.messages import BoundingBox2D, Detection, Vector3
 from drivers.perception.cuboid_depth import fit_plane_ransac
 from drivers.perception.cuboid_types import SupportPlane
-from drivers.perception.quantiles import median_columns
+from drivers.perception.quantiles import median
 
 
 class TabletopDetector:
@@ -96,7 +96,7 @@ class TabletopDetector:
                 break
             rows, cols = np.nonzero(labels[y : y + hgt, x : x + w] == k)
             zs = z[rows + y, cols + x]
-            c = median_columns(np.stack([u[cols + x] * zs, v[rows + y] * zs, zs], axis=1))
+            c = (median(u[cols + x] * zs), median(v[rows + y] * zs), median(zs))  # the centre's median point
             box = BoundingBox2D(
                 x1_px=float(x * s),
                 y1_px=float(y * s),

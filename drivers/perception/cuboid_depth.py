@@ -86,7 +86,10 @@ def fit_plane_ransac(
     offsets = -np.einsum("ij,ij->i", normals, p0[ok])
     # Hypotheses are scored on a subsample; the refit below uses every inlier.
     sub = points if n <= max_score_points else points[rng.choice(n, max_score_points, replace=False)]
-    counts = (np.abs(sub @ normals.T + offsets) < threshold_m).sum(axis=0)
+    dist = sub @ normals.T  # in place from here: the (points, hypotheses) array is the loop's bulk
+    dist += offsets
+    np.abs(dist, out=dist)
+    counts = np.count_nonzero(dist < threshold_m, axis=0)
     best = int(np.argmax(counts))
     inl = points[np.abs(points @ normals[best] + offsets[best]) < threshold_m]
     if len(inl) < 3:

@@ -18,6 +18,7 @@ from matplotlib.colors import LogNorm  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 
 from behaviours.viewpoint.view_record import is_degenerate_entry as is_degenerate  # noqa: E402
+from orchestrator.sites.site import MAX_D_THRESHOLD_CM6  # noqa: E402
 
 CM_PER_M = 100.0
 DECISION_COLOURS = {"above": "tab:green", "below": "tab:red"}
@@ -100,8 +101,8 @@ def plot_d_by_view(report: dict, path: Path, *, title: str = "") -> Path:
     for v in degenerate:
         ax.axvline(wrap_angles_deg([v["alpha_deg"]])[0], color="grey", linestyle=":", linewidth=1)
     # `spotter calibrate` sweeps with threshold 1e300 so that no view passes: no line to draw (and
-    # matplotlib's log axis overflows on it). A site's threshold is at most 1e30 (its schema).
-    if threshold and threshold <= 1e30:
+    # matplotlib's log axis overflows on it). A site's threshold is at most MAX_D_THRESHOLD_CM6.
+    if threshold and threshold <= MAX_D_THRESHOLD_CM6:
         ax.axhline(threshold, color="black", linestyle="--", label=f"threshold {threshold:.3g} cm$^{{-6}}$")
         x = search.get("indifference") or 1.0
         if search.get("decision_rule") == "sequential" and x > 1:

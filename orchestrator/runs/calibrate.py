@@ -23,6 +23,7 @@ from behaviours.viewpoint.view_record import ViewRecord, is_degenerate_entry
 from orchestrator.bundled import example_tree
 from orchestrator.errors import UserError
 from orchestrator.records.run_record import leaf_progress
+from orchestrator.sites.site import Site
 
 DEFAULT_POLICY_TREE = example_tree("cooperative_pick_place.xml")
 # The attributes that decide how D is measured; the calibration tree copies them from the tree.
@@ -190,7 +191,7 @@ def uncalibrated_tails_warning(tree_path: str | Path, tail_kappa: float | None) 
     return ""
 
 
-def check_threshold_method(site, site_path: str | Path) -> None:
+def check_threshold_method(site: Site, site_path: str | Path) -> None:
     """Refuse a site whose threshold was calibrated with another cuboid method than its monitor
     uses: on the simulated D435 the depth method's D at clear views is 1e5-1e7 cm^-6 and the
     monocular method's 1e9-1e12 (issue 20's view study), so the threshold would decide nothing.

@@ -172,10 +172,15 @@ class ObstacleConfig(_Strict):
     yaw_rad: Radians = Field(0.0, description="Heading of the obstacle's own x, radians.")
 
 
+MAX_D_THRESHOLD_CM6 = 1e30  # above every real D; `spotter calibrate` sweeps at 1e300 so that no view passes
+
+
 class CalibrationConfig(_Strict):
     """Thresholds found by the preliminary evaluation (``spotter calibrate``)."""
 
-    d_threshold_cm6: float = Field(1.0e6, gt=0, le=1e30, description="D-optimality threshold, cm^-6.")
+    d_threshold_cm6: float = Field(
+        1.0e6, gt=0, le=MAX_D_THRESHOLD_CM6, description="D-optimality threshold, cm^-6."
+    )
     cuboid_method: Literal["depth", "monocular"] | None = Field(
         None,
         description=(
